@@ -1,0 +1,1 @@
+"""Command groups of the `mbptt` CLI (one module per group)."""
