@@ -1,0 +1,249 @@
+"""Tabular Q-learning on the maze: with memory, without, and the wall follower.
+
+Three learners share one epsilon-greedy Q-learning loop (eqs. 3.9, 3.10):
+
+``q-memory``
+    state ``(y, x, C[y, x, :])``; Q has shape (H, W, 2, 2, 2, 2, 4), indexed
+    ``Q[y, x, cN, cS, cW, cE, a]``.
+``q``
+    state ``(y, x)``; Q has shape (H, W, 4).
+``wall-follower``
+    observation ``(wall E, wall W, wall S, wall N, previous action)``; Q has
+    shape (2, 2, 2, 2, 4, 4) as in appendix 1. The previous action starts as
+    North each episode and is updated after every step, bump or not. It is
+    trained on the cross maze only and evaluated on every maze.
+
+The update after action ``a`` from ``s`` to ``s'`` with reward ``r = -1`` is
+``Q[s, a] += lr * (r + gamma * max_a' Q[s', a'] - Q[s, a])``, with the
+bootstrap term dropped when ``s'`` is the exit (terminal). Hitting the
+500-step cap is a time limit, not a terminal state, so it bootstraps.
+
+Greedy choices break ties uniformly at random while training. The frozen
+evaluation policy (sec. 3.4) is greedy with no exploration; it breaks ties by
+the lowest action index (N, S, W, E) for ``q``/``q-memory`` and at random for
+the wall follower, as appendix 1 does.
+
+The training loops are plain Python over flat lists (about 10x faster here
+than indexing numpy arrays one element at a time); :func:`train_reference`
+is the same algorithm written over :class:`MazeEnv` and numpy, consuming the
+random stream identically, and the tests check the two give identical tables.
+"""
+
+from __future__ import annotations
+
+import random
+from dataclasses import dataclass, field
+
+import numpy as np
+
+from .env import MAX_STEPS, REWARD, MazeEnv, transitions, wall_codes
+from .mazes import CROSS, Cell, Maze
+
+ALGOS = ("q-memory", "q", "wall-follower")
+# bit of action a in the 4-bit memory code: code = cN*8 + cS*4 + cW*2 + cE,
+# which is the C-order index of Q[y, x, cN, cS, cW, cE, :].
+_BIT = (8, 4, 2, 1)
+
+
+@dataclass(frozen=True)
+class QConfig:
+    """Hyper-parameters of the tabular learners (sec. 3.3 / appendix 1)."""
+
+    lr: float = 0.1
+    """Learning rate alpha. The text (sec. 3.3) says 0.01, the appendix code 0.1;
+    0.1 is used (see docs/maze.md for the comparison)."""
+    gamma: float = 0.9
+    """Discount factor."""
+    epsilon: float = 0.1
+    """Exploration probability of the epsilon-greedy behaviour policy."""
+    max_steps: int = MAX_STEPS
+    """Step budget of one episode."""
+
+
+@dataclass
+class Evaluation:
+    """A frozen greedy policy run once per exit (sec. 3.4)."""
+
+    steps: list[int]  # steps to reach each exit (max_steps where it was not reached)
+    reached: list[bool]
+    paths: list[list[Cell]] = field(repr=False)  # visited cells per episode, start included
+
+    @property
+    def total(self) -> int:
+        """Accumulated steps to reach every exit once (table 3.2's number)."""
+        return int(sum(self.steps))
+
+
+def _pick(q: list[float], rand) -> int:
+    """Greedy action of ``q`` (4 values), ties broken uniformly at random."""
+    m = max(q)
+    if q.count(m) == 1:
+        return q.index(m)
+    ties = [i for i in range(4) if q[i] == m]
+    return ties[int(rand() * len(ties))]
+
+
+def train_tabular(
+    maze: Maze, memory: bool, episodes: int, seed: int, config: QConfig = QConfig()
+) -> np.ndarray:
+    """Train Q-learning with (``memory=True``) or without the memory table.
+
+    Returns Q of shape (H, W, 2, 2, 2, 2, 4) with memory, (H, W, 4) without.
+    """
+    rng = random.Random(seed)
+    rand = rng.random
+    lr, gamma, eps, max_steps = config.lr, config.gamma, config.epsilon, config.max_steps
+    trans = transitions(maze)
+    W = maze.width
+    n_cells = maze.height * W
+    start = maze.start[0] * W + maze.start[1]
+    exits = [y * W + x for y, x in maze.exits]
+    n_exits = len(exits)
+    per_cell = 16 if memory else 1
+    Q = [0.0] * (n_cells * per_cell * 4)
+    for ep in range(episodes):
+        goal = exits[ep % n_exits]
+        C = [0] * n_cells
+        cell = start
+        b = cell * per_cell * 4  # base index of Q[s, :]
+        for _ in range(max_steps):
+            if rand() < eps:
+                a = int(rand() * 4)
+            else:
+                q = Q[b : b + 4]
+                m = max(q)
+                if q.count(m) == 1:
+                    a = q.index(m)
+                else:
+                    ties = [i for i in range(4) if q[i] == m]
+                    a = ties[int(rand() * len(ties))]
+            nxt = trans[cell * 4 + a]
+            if memory:
+                code = C[cell] | _BIT[a]
+                C[cell] = code  # eq. 3.5
+                b2 = (nxt * 16 + C[nxt]) * 4
+            else:
+                b2 = nxt * 4
+            if nxt == goal:
+                Q[b + a] += lr * (REWARD - Q[b + a])
+                break
+            Q[b + a] += lr * (REWARD + gamma * max(Q[b2 : b2 + 4]) - Q[b + a])
+            cell = nxt
+            b = b2
+    shape = (maze.height, maze.width, 2, 2, 2, 2, 4) if memory else (maze.height, maze.width, 4)
+    return np.array(Q, dtype=np.float64).reshape(shape)
+
+
+def train_wall_follower(
+    episodes: int, seed: int, config: QConfig = QConfig(), maze: Maze = CROSS
+) -> np.ndarray:
+    """Train the wall-following Q-learner; returns Q of shape (2, 2, 2, 2, 4, 4).
+
+    The thesis trains on the cross maze for 20,000 iterations of all four
+    exits, i.e. ``episodes = 80_000``.
+    """
+    rng = random.Random(seed)
+    rand = rng.random
+    lr, gamma, eps, max_steps = config.lr, config.gamma, config.epsilon, config.max_steps
+    trans = transitions(maze)
+    wcode = wall_codes(maze)
+    W = maze.width
+    start = maze.start[0] * W + maze.start[1]
+    exits = [y * W + x for y, x in maze.exits]
+    n_exits = len(exits)
+    Q = [0.0] * (16 * 4 * 4)
+    for ep in range(episodes):
+        goal = exits[ep % n_exits]
+        cell = start
+        b = (wcode[cell] * 4 + 0) * 4  # previous action starts as North
+        for _ in range(max_steps):
+            if rand() < eps:
+                a = int(rand() * 4)
+            else:
+                a = _pick(Q[b : b + 4], rand)
+            nxt = trans[cell * 4 + a]
+            b2 = (wcode[nxt] * 4 + a) * 4  # previous action := a, even after a bump
+            if nxt == goal:
+                Q[b + a] += lr * (REWARD - Q[b + a])
+                break
+            Q[b + a] += lr * (REWARD + gamma * max(Q[b2 : b2 + 4]) - Q[b + a])
+            cell = nxt
+            b = b2
+    return np.array(Q, dtype=np.float64).reshape(2, 2, 2, 2, 4, 4)
+
+
+def train(algo: str, maze: Maze, episodes: int, seed: int, config: QConfig = QConfig()) -> np.ndarray:
+    """Train ``algo`` (one of :data:`ALGOS`); the wall follower ignores ``maze``."""
+    if algo == "q-memory":
+        return train_tabular(maze, True, episodes, seed, config)
+    if algo == "q":
+        return train_tabular(maze, False, episodes, seed, config)
+    if algo == "wall-follower":
+        return train_wall_follower(episodes, seed, config)
+    raise ValueError(f"unknown algorithm {algo!r}; expected one of {', '.join(ALGOS)}")
+
+
+def evaluate(
+    algo: str, maze: Maze, Q: np.ndarray, seed: int = 0, max_steps: int = MAX_STEPS
+) -> Evaluation:
+    """Run the frozen greedy policy once per exit, from the start, fresh memory."""
+    rng = random.Random(seed)
+    env = MazeEnv(maze, max_steps)
+    steps, reached, paths = [], [], []
+    for _ in maze.exits:
+        env.reset()
+        prev = 0
+        path = [env.pos]
+        done = False
+        while not done:
+            y, x = env.pos
+            if algo == "q-memory":
+                q = Q[(y, x, *env.C[y, x])]
+            elif algo == "q":
+                q = Q[y, x]
+            elif algo == "wall-follower":
+                walls = [0 if maze.is_open(y + dy, x + dx) else 1 for dy, dx in ((0, 1), (0, -1), (1, 0), (-1, 0))]
+                q = Q[(*walls, prev)]
+            else:
+                raise ValueError(f"unknown algorithm {algo!r}; expected one of {', '.join(ALGOS)}")
+            if algo == "wall-follower":
+                a = _pick([float(v) for v in q], rng.random)
+            else:
+                a = int(np.argmax(q))
+            pos, _, done, _ = env.step(a)
+            prev = a
+            path.append(pos)
+        hit = env.pos == env.exit
+        steps.append(env.t)
+        reached.append(hit)
+        paths.append(path)
+    return Evaluation(steps=steps, reached=reached, paths=paths)
+
+
+def train_reference(
+    maze: Maze, memory: bool, episodes: int, seed: int, config: QConfig = QConfig()
+) -> np.ndarray:
+    """:func:`train_tabular` written plainly over :class:`MazeEnv` (slow; for tests)."""
+    rng = random.Random(seed)
+    env = MazeEnv(maze, config.max_steps)
+    shape = (maze.height, maze.width, 2, 2, 2, 2, 4) if memory else (maze.height, maze.width, 4)
+    Q = np.zeros(shape)
+
+    def s_of() -> tuple[int, ...]:
+        return env.state() if memory else env.pos
+
+    for _ in range(episodes):
+        env.reset()
+        s = s_of()
+        done = False
+        while not done:
+            if rng.random() < config.epsilon:
+                a = int(rng.random() * 4)
+            else:
+                a = _pick([float(v) for v in Q[s]], rng.random)  # eq. 3.9
+            pos, r, done, _ = env.step(a)  # C updated inside (eq. 3.5)
+            s2 = s_of()
+            target = r if pos == env.exit else r + config.gamma * Q[s2].max()
+            Q[s + (a,)] += config.lr * (target - Q[s + (a,)])  # eq. 3.10
+            s = s2
+    return Q
