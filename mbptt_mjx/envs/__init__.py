@@ -1,0 +1,1 @@
+"""Environments: analytic and MJX bodies sharing one task code per experiment."""

@@ -1,0 +1,159 @@
+"""The food-seeking organism (thesis ch. 4.2, 5, 6): one task, several bodies.
+
+The *task* (food pile, sensor, reward, observations) is shared by every body;
+a *body* only says where the organism is and how an action moves it:
+
+    body.init(pos)           -> body state      (pos: (2,) start position)
+    body.step(bstate, a)     -> body state      (a: (2,) actor output)
+    body.position(bstate)    -> (2,) position
+
+Food density (appendix code): d(p) = z_food + exp(-|p - p_food|^2 / 8); the
+sensor reads d at the body; reward r_t = d(p_{t+1}); return = sum over L steps.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any, NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+from mbptt_mjx.envs.base import State, replace, safe_norm
+
+TASKS = ("fixed", "poe")
+
+
+@dataclasses.dataclass(frozen=True)
+class OrganismTaskConfig:
+    task: str = "poe"  # "fixed": food at the origin; "poe": hidden random food
+    horizon: int = 30  # L, control steps per episode
+    sensor: bool | None = None  # observe the food density; None: task default (poe yes, fixed no)
+    sees_xy: bool | None = None  # observe (x, y); None: task default (fixed yes, poe no)
+    start_range: float = 4.0  # fixed task: start ~ U[-r, r]^2
+    food_range: float = 4.0  # poe task: food xy ~ U[-r, r]^2
+    food_z_range: float = 0.5  # poe task: food z ~ U[-r, r]
+    length_scale: float = 8.0  # the 8 in exp(-|p - p_food|^2 / 8)
+
+    def __post_init__(self):
+        if self.task not in TASKS:
+            raise ValueError(f"unknown task {self.task!r}; choose one of {', '.join(TASKS)}")
+        if self.horizon <= 0:
+            raise ValueError(f"horizon must be a positive number of steps, got {self.horizon}")
+
+    @property
+    def observes_xy(self) -> bool:
+        # Fixed food: the actor sees (x, y) (thesis eq. 4.4); POE: [sensor, h].
+        return (self.task == "fixed") if self.sees_xy is None else self.sees_xy
+
+    @property
+    def observes_sensor(self) -> bool:
+        # The fixed task's actor sees only (x, y) in the thesis; POE sees the sensor.
+        return (self.task == "poe") if self.sensor is None else self.sensor
+
+
+class Food(NamedTuple):
+    xy: jax.Array  # (2,)
+    z: jax.Array  # ()
+
+
+def food_density(cfg: OrganismTaskConfig, food: Food, pos: jax.Array) -> jax.Array:
+    d2 = jnp.sum((pos - food.xy) ** 2, axis=-1)
+    return food.z + jnp.exp(-d2 / cfg.length_scale)
+
+
+class AnalyticBody:
+    """The thesis's kinematics: v = 0.2 tanh(|a|) a / |a|, p += v (eq. 4.3).
+
+    |a| uses a smoothed norm so that the gradient is finite at a = 0; the speed
+    never exceeds `max_speed`.
+    """
+
+    name = "analytic"
+    action_size = 2
+
+    def __init__(self, max_speed: float = 0.2):
+        self.max_speed = max_speed
+
+    def init(self, pos: jax.Array) -> jax.Array:
+        return pos
+
+    def velocity(self, action: jax.Array) -> jax.Array:
+        n = safe_norm(action)
+        return self.max_speed * jnp.tanh(n) * action / (n + 1e-6)
+
+    def step(self, pos: jax.Array, action: jax.Array) -> jax.Array:
+        return pos + self.velocity(action)
+
+    def position(self, pos: jax.Array) -> jax.Array:
+        return pos
+
+
+class OrganismEnv:
+    """Food-pile task on any body (see module docstring)."""
+
+    def __init__(self, body: Any, cfg: OrganismTaskConfig = OrganismTaskConfig()):
+        self.body, self.cfg = body, cfg
+        self.action_size = body.action_size
+        self.obs_size = 2 * cfg.observes_xy + cfg.observes_sensor
+        self.horizon = cfg.horizon
+
+    def _obs(self, pos: jax.Array, food: Food) -> jax.Array:
+        parts = []
+        if self.cfg.observes_sensor:
+            parts.append(food_density(self.cfg, food, pos)[None])
+        if self.cfg.observes_xy:
+            parts.append(pos)
+        return jnp.concatenate(parts) if parts else jnp.zeros((0,), pos.dtype)
+
+    def sample_start(self, key: jax.Array) -> tuple[jax.Array, Food]:
+        """(start position, food) of one episode."""
+        c = self.cfg
+        k1, k2 = jax.random.split(key)
+        if c.task == "fixed":
+            pos = jax.random.uniform(k1, (2,), minval=-c.start_range, maxval=c.start_range)
+            return pos, Food(jnp.zeros((2,)), jnp.zeros(()))
+        xy = jax.random.uniform(k1, (2,), minval=-c.food_range, maxval=c.food_range)
+        z = jax.random.uniform(k2, (), minval=-c.food_z_range, maxval=c.food_z_range)
+        return jnp.zeros((2,)), Food(xy, z)
+
+    def reset_to(self, pos: jax.Array, food: Food) -> State:
+        bstate = self.body.init(pos)
+        return State(
+            body=bstate,
+            task=food,
+            obs=self._obs(self.body.position(bstate), food),
+            reward=jnp.zeros(()),
+            done=jnp.zeros((), bool),
+            t=jnp.zeros((), jnp.int32),
+        )
+
+    def reset(self, key: jax.Array) -> State:
+        return self.reset_to(*self.sample_start(key))
+
+    def step(self, state: State, action: jax.Array) -> State:
+        bstate = self.body.step(state.body, action)
+        pos = self.body.position(bstate)
+        t = state.t + 1
+        return replace(
+            state,
+            body=bstate,
+            obs=self._obs(pos, state.task),
+            reward=food_density(self.cfg, state.task, pos),
+            done=t >= self.cfg.horizon,
+            t=t,
+        )
+
+    def position(self, state: State) -> jax.Array:
+        return self.body.position(state.body)
+
+
+def stand_still_return(cfg: OrganismTaskConfig = OrganismTaskConfig()) -> float:
+    """Exact expected POE return of an organism that never moves (DESIGN.md):
+    L [(sqrt(8 pi) / (2 r)) erf(r / sqrt 8)]^2 with food xy ~ U[-r, r]^2,
+    E[z] = 0. For r = 4, L = 30: 10.733."""
+    import math
+
+    r, s = cfg.food_range, cfg.length_scale
+    one_d = math.sqrt(math.pi * s) / (2 * r) * math.erf(r / math.sqrt(s))
+    return cfg.horizon * one_d**2

@@ -1,0 +1,169 @@
+"""Memory cells that live inside the environment step (the thesis's MBPTT).
+
+Every cell has one signature, in the style of optax's transformations::
+
+    carry = cell.init(m)          # zero state for m memory nodes
+    carry = cell.update(carry, u) # u: (k*m,) actor outputs driving the cell
+    h     = cell.read(carry)      # (m,) what the actor observes
+
+``u`` is split into ``k`` consecutive blocks of ``m`` values; their meaning
+per cell is given in each docstring (the thesis's appendix code semantics,
+see docs/organism.md). ``with_memory`` wraps any :class:`~mbptt_mjx.envs.base.Env`
+so that its observation gains ``h`` and its action gains ``k*m`` outputs.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Callable, NamedTuple
+
+import jax
+import jax.numpy as jnp
+
+from mbptt_mjx.envs.base import State, replace
+
+sigmoid = jax.nn.sigmoid
+
+
+class MemoryCell(NamedTuple):
+    name: str
+    k: int  # actor outputs per memory node
+    init: Callable[[int], Any]
+    update: Callable[[Any, jax.Array], Any]
+    read: Callable[[Any], jax.Array]
+
+
+def _blocks(u: jax.Array, k: int) -> list[jax.Array]:
+    m = u.shape[-1] // k
+    return [u[..., i * m : (i + 1) * m] for i in range(k)]
+
+
+def _zeros(m: int) -> jax.Array:
+    return jnp.zeros((m,))
+
+
+def _ident(h: Any) -> jax.Array:
+    return h
+
+
+def none_cell() -> MemoryCell:
+    """No memory: k = 0, nothing observed."""
+    return MemoryCell("none", 0, lambda m: jnp.zeros((0,)), lambda h, u: h, _ident)
+
+
+def identity_cell() -> MemoryCell:
+    """h' = tanh(u). The actor rewrites its memory every step (k = 1)."""
+    return MemoryCell("identity", 1, _zeros, lambda h, u: jnp.tanh(u), _ident)
+
+
+def mgu_cell() -> MemoryCell:
+    """Minimal gated unit, u = [u_in, u_g]: g = sig(u_g), h' = tanh(u_in) g + h (1 - g)."""
+
+    def update(h, u):
+        u_in, u_g = _blocks(u, 2)
+        g = sigmoid(u_g)
+        return jnp.tanh(u_in) * g + h * (1.0 - g)
+
+    return MemoryCell("mgu", 2, _zeros, update, _ident)
+
+
+def gru_cell() -> MemoryCell:
+    """GRU with actor-computed gates, u = [x_z, x_r, x_h]:
+    z = sig(x_z), r = sig(x_r), h' = (1 - z) h + z tanh(x_h r)."""
+
+    def update(h, u):
+        x_z, x_r, x_h = _blocks(u, 3)
+        z, r = sigmoid(x_z), sigmoid(x_r)
+        return (1.0 - z) * h + z * jnp.tanh(x_h * r)
+
+    return MemoryCell("gru", 3, _zeros, update, _ident)
+
+
+def caru_cell() -> MemoryCell:
+    """Content-adaptive recurrent unit, u = [x, b, a]:
+    l = sig(x) sig(b), h' = (1 - l) h + l tanh(a)."""
+
+    def update(h, u):
+        x, b, a = _blocks(u, 3)
+        lam = sigmoid(x) * sigmoid(b)
+        return (1.0 - lam) * h + lam * jnp.tanh(a)
+
+    return MemoryCell("caru", 3, _zeros, update, _ident)
+
+
+class LSTMCarry(NamedTuple):
+    h: jax.Array  # (m,) observed output
+    c: jax.Array  # (m,) cell state
+
+
+def lstm_cell() -> MemoryCell:
+    """Full LSTM with actor-computed gates, u = [u_i, u_f, u_o, u_c]:
+    c' = sig(u_f) c + sig(u_i) tanh(u_c), h' = sig(u_o) tanh(c'). The carry holds
+    h and c; the actor sees h."""
+
+    def init(m):
+        return LSTMCarry(jnp.zeros((m,)), jnp.zeros((m,)))
+
+    def update(carry, u):
+        u_i, u_f, u_o, u_c = _blocks(u, 4)
+        c = sigmoid(u_f) * carry.c + sigmoid(u_i) * jnp.tanh(u_c)
+        return LSTMCarry(sigmoid(u_o) * jnp.tanh(c), c)
+
+    return MemoryCell("lstm", 4, init, update, lambda carry: carry.h)
+
+
+CELLS: dict[str, Callable[[], MemoryCell]] = {
+    "none": none_cell,
+    "identity": identity_cell,
+    "mgu": mgu_cell,
+    "gru": gru_cell,
+    "lstm": lstm_cell,
+    "caru": caru_cell,
+}
+
+
+def make_cell(name: str) -> MemoryCell:
+    """The memory cell called `name` (one of CELLS)."""
+    if name not in CELLS:
+        raise ValueError(f"unknown memory type {name!r}; choose one of {', '.join(CELLS)}")
+    return CELLS[name]()
+
+
+class MemoryEnv:
+    """An env whose observation is [inner obs, h] and whose action is
+    [inner action, u (k*m)]. The cell update runs inside `step`, so any
+    learner (BPTT or model-free) sees a plain feed-forward problem."""
+
+    def __init__(self, env: Any, cell: MemoryCell, m: int):
+        if m < 0:
+            raise ValueError(f"memory nodes must be >= 0, got {m}")
+        self.env, self.cell = env, cell
+        self.m = m if cell.k > 0 else 0
+        self.obs_size = env.obs_size + self.m
+        self.action_size = env.action_size + cell.k * self.m
+
+    def __getattr__(self, name: str) -> Any:  # expose the inner env's extras
+        return getattr(self.env, name)
+
+    def _with_h(self, state: State, carry: Any) -> State:
+        h = self.cell.read(carry)
+        return replace(state, memory=carry, obs=jnp.concatenate([state.obs, h]))
+
+    def reset(self, key: jax.Array) -> State:
+        state = self.env.reset(key)
+        return self._with_h(state, self.cell.init(self.m))
+
+    def step(self, state: State, action: jax.Array) -> State:
+        a_env, u = action[: self.env.action_size], action[self.env.action_size :]
+        carry = self.cell.update(state.memory, u) if self.m else state.memory
+        # Freeze the memory once the episode is over, like the body.
+        carry = jax.tree_util.tree_map(
+            lambda new, old: jnp.where(state.done, old, new), carry, state.memory
+        )
+        # The inner env sees its own observation only (it may freeze fields).
+        inner = replace(state, obs=state.obs[: self.env.obs_size])
+        return self._with_h(self.env.step(inner, a_env), carry)
+
+
+def with_memory(env: Any, cell: MemoryCell | str, m: int) -> MemoryEnv:
+    """Wrap `env` with `m` nodes of `cell` (a MemoryCell or its name)."""
+    return MemoryEnv(env, make_cell(cell) if isinstance(cell, str) else cell, m)

@@ -1,0 +1,60 @@
+"""The organism experiment: one typed config -> env (task + body + memory) and actor.
+
+Bodies are looked up by name: "analytic" (thesis kinematics) and "mjx" (the
+MJCF point mass in `models/organism.xml`, differentiated through `mjx.step`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+from mbptt_mjx.envs.organism import AnalyticBody, OrganismEnv, OrganismTaskConfig
+from mbptt_mjx.memory import CELLS, with_memory
+from mbptt_mjx.policy import ActorConfig
+
+BODIES = ("analytic", "mjx")
+
+
+@dataclasses.dataclass(frozen=True)
+class OrganismConfig:
+    body: str = "analytic"
+    task: OrganismTaskConfig = OrganismTaskConfig()
+    memory: str = "mgu"  # one of memory.CELLS
+    memory_nodes: int = 20  # m
+    actor: ActorConfig = ActorConfig(hidden=(20,))
+
+    def __post_init__(self):
+        if self.body not in BODIES:
+            raise ValueError(f"unknown body {self.body!r}; choose one of {', '.join(BODIES)}")
+        if self.memory not in CELLS:
+            raise ValueError(f"unknown memory type {self.memory!r}; choose one of {', '.join(CELLS)}")
+        if self.memory_nodes < 0:
+            raise ValueError(f"memory-nodes must be >= 0, got {self.memory_nodes}")
+
+    def to_json(self) -> dict:
+        return dataclasses.asdict(self)
+
+    @classmethod
+    def from_json(cls, d: dict) -> "OrganismConfig":
+        d = dict(d)
+        d["task"] = OrganismTaskConfig(**d["task"])
+        a = dict(d["actor"])
+        a["hidden"] = tuple(a["hidden"])
+        d["actor"] = ActorConfig(**a)
+        return cls(**d)
+
+
+def make_body(name: str, **kwargs: Any) -> Any:
+    if name == "analytic":
+        return AnalyticBody(**kwargs)
+    if name == "mjx":
+        from mbptt_mjx.envs.organism_mjx import MJXBody
+
+        return MJXBody(**kwargs)
+    raise ValueError(f"unknown body {name!r}; choose one of {', '.join(BODIES)}")
+
+
+def make_env(cfg: OrganismConfig) -> Any:
+    """The memory-wrapped organism env of `cfg`."""
+    return with_memory(OrganismEnv(make_body(cfg.body), cfg.task), cfg.memory, cfg.memory_nodes)
