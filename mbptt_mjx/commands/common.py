@@ -1,0 +1,194 @@
+"""Pieces every command group shares: training options, run folders, JSON output.
+
+Conventions (all commands): `--json` prints exactly one JSON object on stdout
+(progress and logs go to stderr); `--out` names files or folders to write;
+a CHECKPOINT argument is a checkpoint file or a run folder (its latest one).
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import math
+import os
+import sys
+from pathlib import Path
+from typing import Any, Callable
+
+from mbptt_mjx.cli import CLIError
+
+
+def positive_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
+    if v <= 0:
+        raise argparse.ArgumentTypeError(f"expected a positive integer, got {v}")
+    return v
+
+
+def nonneg_int(text: str) -> int:
+    try:
+        v = int(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}") from None
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {v}")
+    return v
+
+
+def positive_float(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}") from None
+    if not (v > 0 and math.isfinite(v)):
+        raise argparse.ArgumentTypeError(f"expected a positive number, got {text}")
+    return v
+
+
+def finite_float(text: str) -> float:
+    try:
+        v = float(text)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
+    if not math.isfinite(v):
+        raise argparse.ArgumentTypeError(f"expected a finite number, got {text}")
+    return v
+
+
+def add_train_options(p: argparse.ArgumentParser, *, default_out: str) -> None:
+    """Options of every `train` command (defaults None = the experiment's default)."""
+    g = p.add_argument_group("training (BPTT)")
+    g.add_argument("--iterations", type=positive_int, help="parameter updates (default: the experiment's tuned default)")
+    g.add_argument("--batch-size", type=positive_int, help="trajectories per update")
+    g.add_argument("--lr", type=positive_float, help="peak learning rate of the optimizer")
+    g.add_argument("--optimizer", choices=["adam", "adamw", "sgd"], help="optax optimizer (default adam)")
+    g.add_argument("--schedule", choices=["constant", "cosine"], help="learning-rate schedule")
+    g.add_argument("--warmup", type=nonneg_int, help="linear learning-rate warm-up iterations")
+    g.add_argument("--grad-clip", type=positive_float, help="clip the gradient's global norm to this value")
+    g.add_argument("--eval-every", type=positive_int, help="iterations between validations/checkpoints")
+    g.add_argument("--val-episodes", type=positive_int, help="size of the fixed validation set")
+    g.add_argument("--seeds", type=positive_int, default=1, help="number of seeds trained at once (vmap)")
+    g.add_argument("--seed", type=int, default=0, help="first seed; seeds are S .. S+K-1")
+    g.add_argument("--out", default=default_out, help=f"run folder for metrics, checkpoints, figures (default {default_out})")
+    g.add_argument("--resume", action="store_true", help="continue from the run folder's latest checkpoint")
+    g.add_argument("--no-progress", action="store_true", help="no progress bar")
+    g.add_argument("--json", action="store_true", help="print the final metrics as one JSON object on stdout")
+
+
+TRAIN_FIELDS = ("iterations", "batch_size", "lr", "optimizer", "schedule", "warmup", "grad_clip",
+                "eval_every", "val_episodes")
+
+
+def train_config(args: argparse.Namespace, defaults: Any) -> Any:
+    """`defaults` (a TrainConfig) overridden by the options the user gave."""
+    changes = {f: getattr(args, f) for f in TRAIN_FIELDS if getattr(args, f, None) is not None}
+    try:
+        return dataclasses.replace(defaults, **changes)
+    except ValueError as e:
+        raise CLIError(str(e)) from None
+
+
+def prepare_out_dir(path: str | os.PathLike, *, resume: bool) -> Path:
+    """Create the run folder and check it is writable; refuse to mix runs."""
+    from mbptt_mjx import checkpoint as ckpt
+
+    d = Path(path)
+    try:
+        d.mkdir(parents=True, exist_ok=True)
+        probe = d / ".write_test"
+        probe.write_text("ok")
+        probe.unlink()
+    except OSError as e:
+        raise CLIError(f"output folder {str(d)!r} is not writable ({e.strerror or e})") from None
+    if not resume and ckpt.list_checkpoints(d):
+        raise CLIError(
+            f"output folder {str(d)!r} already holds a run; pass --resume to continue it "
+            "or choose another --out (nothing was overwritten)"
+        )
+    return d
+
+
+def emit_json(obj: Any) -> None:
+    sys.stdout.write(json.dumps(obj) + "\n")
+    sys.stdout.flush()
+
+
+def log(msg: str) -> None:
+    print(msg, file=sys.stderr, flush=True)
+
+
+def metrics_from_history(hist: Any) -> dict:
+    """The metrics.json shape every train command writes."""
+    import numpy as np
+
+    final = hist.validation_reward[-1] if hist.validation_reward else []
+    return {
+        "final_validation_reward": float(np.mean(final)) if final else None,
+        "per_seed_final_validation_reward": [float(x) for x in final],
+        "curve": {
+            "iteration": list(hist.iteration),
+            "validation_reward": hist.validation_reward,
+            "validation_survival": hist.validation_survival,
+            "train_return": hist.train_return,
+            "wall_time_s": hist.wall_time,
+        },
+    }
+
+
+def fit_run(trainer: Any, seeds: list[int], out_dir: Path, meta: dict, *, resume: bool,
+            progress: bool, extra_metrics: Callable[[], dict] | None = None) -> tuple[Any, Any, dict]:
+    """Train with checkpoints and a metrics.json rewritten atomically after each chunk."""
+    from mbptt_mjx import checkpoint as ckpt
+    from mbptt_mjx.bptt import NonFiniteError
+
+    def write(_it, hist):
+        ckpt.atomic_write_json(out_dir / "metrics.json", dict(metrics_from_history(hist), **meta))
+
+    try:
+        ts, hist = trainer.fit(seeds, out_dir=out_dir, meta=meta, resume=resume, progress=progress, callback=write)
+    except NonFiniteError as e:
+        raise CLIError(str(e)) from None
+    except ckpt.CheckpointError as e:
+        raise CLIError(str(e)) from None
+    metrics = dict(metrics_from_history(hist), **meta)
+    if extra_metrics is not None:
+        metrics.update(extra_metrics())
+    ckpt.atomic_write_json(out_dir / "metrics.json", metrics)
+    return ts, hist, metrics
+
+
+def load_checkpoint(path: str, rebuild: Callable[[dict], Any]) -> tuple[Any, Any, dict]:
+    """(trainer, train state, meta) of a checkpoint file or run folder.
+
+    `rebuild(meta)` returns the Trainer the run was trained with.
+    """
+    from mbptt_mjx import checkpoint as ckpt
+
+    try:
+        p = ckpt.resolve(path)
+        meta = ckpt.load_meta(p)
+        trainer = rebuild(meta)
+        ts = ckpt.load(p, trainer.init(meta["seeds"]))
+    except ckpt.CheckpointError as e:
+        raise CLIError(str(e)) from None
+    except (KeyError, TypeError, ValueError) as e:
+        raise CLIError(f"checkpoint {path!r} does not describe a run of this command ({e})") from None
+    return trainer, ts, meta
+
+
+def train_config_from_meta(meta: dict) -> Any:
+    from mbptt_mjx.bptt import TrainConfig
+
+    return TrainConfig(**meta["train"])
+
+
+def actor_from_meta(meta: dict) -> Any:
+    from mbptt_mjx.policy import ActorConfig
+
+    a = dict(meta["actor"])
+    a["hidden"] = tuple(a["hidden"])
+    return ActorConfig(**a)

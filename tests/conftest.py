@@ -1,0 +1,13 @@
+"""Test-suite settings shared by every test module.
+
+The whole suite runs in float64 (`jax_enable_x64`): finite-difference gradient
+checks need it, and the library code is dtype-agnostic. JAX is imported only
+if installed, so the maze tests run without it.
+"""
+
+import importlib.util
+
+if importlib.util.find_spec("jax") is not None:
+    import jax
+
+    jax.config.update("jax_enable_x64", True)
