@@ -1,0 +1,207 @@
+"""`mbptt maze ...`: optimal tours, table 3.2 and learned routes (no JAX)."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from .learn import ALGOS, QConfig, evaluate, train_tabular, train_wall_follower
+from .mazes import MAZES, Maze, MazeFormatError, load_maze
+from .table import THESIS, WALL_ITERATIONS, _maze_id, _seed, markdown_table, run_table
+
+MAZE_HELP = "built-in mazes: " + ", ".join(MAZES) + " (or a path to a maze text file)"
+
+
+def _error(msg: str) -> Exception:
+    from mbptt_mjx.cli import CLIError  # JAX-free
+
+    return CLIError(msg)
+
+
+def _maze(name: str) -> Maze:
+    if name in MAZES:
+        return MAZES[name]
+    if Path(name).is_file():
+        try:
+            return load_maze(name)
+        except MazeFormatError as e:
+            raise _error(str(e)) from None
+    raise _error(f"unknown maze {name!r}; expected one of {', '.join(MAZES)} or a maze text file")
+
+
+def _mazes(text: str | None) -> list[Maze]:
+    if not text:
+        return list(MAZES.values())
+    return [_maze(n.strip()) for n in text.split(",") if n.strip()]
+
+
+def _algos(text: str | None) -> list[str]:
+    if not text:
+        return list(ALGOS)
+    out = []
+    for a in (s.strip() for s in text.split(",")):
+        if a not in ALGOS:
+            raise _error(f"unknown algorithm {a!r} in --algos; expected a comma-separated list of {', '.join(ALGOS)}")
+        out.append(a)
+    return out
+
+
+def _positive(name: str, value: int) -> None:
+    if value < 1:
+        raise _error(f"{name} must be a positive integer, got {value}")
+
+
+def _config(args) -> QConfig:
+    if not 0.0 < args.lr <= 1.0:
+        raise _error(f"--lr must be in (0, 1], got {args.lr}")
+    return QConfig(lr=args.lr)
+
+
+def cmd_optimal(args) -> int:
+    from .tour import best_greedy_tour, optimal_tour
+
+    mazes = _mazes(args.mazes)
+    tours = {}
+    for m in mazes:
+        try:
+            tours[m.name] = optimal_tour(m)
+        except ValueError as e:
+            raise _error(str(e)) from None
+    if args.json:
+        print(json.dumps(tours))
+        return 0
+    print("| maze | open cells | optimal uninformed tour | thesis A* | best (y, x, C[y,x,:]) greedy policy |")
+    print("|---|---|---|---|---|")
+    for m in mazes:
+        greedy = best_greedy_tour(m).total
+        thesis = THESIS.get(m.name, {}).get("optimal", "-")
+        print(f"| {m.name} | {m.open_cells} | {tours[m.name]} | {thesis} | {greedy} |")
+    return 0
+
+
+def cmd_table(args) -> int:
+    _positive("--trials", args.trials)
+    _positive("--episodes", args.episodes)
+    _positive("--wall-iterations", args.wall_iterations)
+    if args.processes is not None:
+        _positive("--processes", args.processes)
+    result = run_table(
+        mazes=_mazes(args.mazes),
+        algos=_algos(args.algos),
+        trials=args.trials,
+        episodes=args.episodes,
+        wall_iterations=args.wall_iterations,
+        seed=args.seed,
+        processes=args.processes,
+        config=_config(args),
+        progress=not args.no_progress,
+    )
+    if args.json:
+        slim = {m: {a: {k: r[k] for k in ("mean", "stderr", "trials")} for a, r in per.items()} for m, per in result.items()}
+        print(json.dumps(slim))
+    else:
+        print(markdown_table(result, args.trials, args.episodes))
+    return 0
+
+
+def cmd_show(args) -> int:
+    from .render import render_text, save_figure, tour_path
+
+    maze = _maze(args.maze)
+    if args.algo not in ALGOS:
+        raise _error(f"unknown algorithm {args.algo!r} for --algo; expected one of {', '.join(ALGOS)}")
+    _positive("--episodes", args.episodes)
+    _positive("--wall-iterations", args.wall_iterations)
+    if args.trial < 0:
+        raise _error(f"--trial must be >= 0, got {args.trial}")
+    if args.out is not None and Path(args.out).suffix.lower() not in (".png", ".pdf", ".svg"):
+        raise _error(f"--out {args.out!r}: the file name must end in .png, .pdf or .svg")
+    config = _config(args)
+    print(f"training {args.algo} ...", file=sys.stderr)
+    # same seeds as `mbptt maze table` trial number --trial
+    if args.algo == "wall-follower":
+        s = _seed(args.seed, 0, ALGOS.index(args.algo), args.trial)
+        Q = train_wall_follower(args.wall_iterations * 4, s, config)
+        ev = evaluate(args.algo, maze, Q, seed=_seed(s, _maze_id(maze)))
+    else:
+        s = _seed(args.seed, _maze_id(maze), ALGOS.index(args.algo), args.trial)
+        Q = train_tabular(maze, args.algo == "q-memory", args.episodes, s, config)
+        ev = evaluate(args.algo, maze, Q, seed=s)
+    path = tour_path(ev)
+    summary = (
+        f"{maze.name}, {args.algo}: accumulated steps {ev.total} "
+        f"(per exit {', '.join(str(s) for s in ev.steps)}; exits reached {sum(ev.reached)}/{len(ev.reached)})"
+    )
+    if args.out is None or args.text:
+        print(render_text(maze, path))
+        print(summary)
+    if args.out is not None:
+        out = save_figure(maze, path, args.out, title=summary)
+        print(f"wrote {out}", file=sys.stderr)
+    return 0
+
+
+def register(subparsers) -> None:
+    """Add the ``maze`` command group to the top-level ``mbptt`` parser."""
+    p = subparsers.add_parser(
+        "maze",
+        help="the thesis's grid maze (chapter 3): tabular Q-learning with memory",
+        description=(
+            "Chapter 3 of the thesis in pure Python: memory-augmented tabular Q-learning, "
+            "plain Q-learning, the wall-following Q-learner and exact optimal tours."
+        ),
+    )
+    sub = p.add_subparsers(dest="maze_command", metavar="{optimal,table,show}")
+    sub.required = True
+
+    o = sub.add_parser(
+        "optimal",
+        help="optimal uninformed tour of each maze (table 3.2's A* column)",
+        description="Least accumulated steps any fixed exploration route needs to reach every exit once.",
+    )
+    o.add_argument("--mazes", help="comma-separated mazes (default: all five); " + MAZE_HELP)
+    o.add_argument("--json", action="store_true", help="print one JSON object {maze: tour length} on stdout")
+    o.set_defaults(func=cmd_optimal)
+
+    def common(q: argparse.ArgumentParser) -> None:
+        q.add_argument("--episodes", type=int, default=100_000, help="training episodes per trial (default 100000)")
+        q.add_argument(
+            "--wall-iterations",
+            type=int,
+            default=WALL_ITERATIONS,
+            help="wall follower: training iterations of all 4 cross-maze exits (default 20000 as in the thesis)",
+        )
+        q.add_argument("--seed", type=int, default=0, help="base random seed (default 0)")
+        q.add_argument("--lr", type=float, default=QConfig.lr, help=f"learning rate (default {QConfig.lr})")
+
+    t = sub.add_parser(
+        "table",
+        help="table 3.2's tabular rows beside the thesis numbers",
+        description=(
+            "Train and evaluate (frozen greedy policy; accumulated steps to reach every exit once) "
+            "over several trials; mean and standard error per maze and algorithm."
+        ),
+    )
+    t.add_argument("--trials", type=int, default=10, help="independent trials per maze and algorithm (default 10)")
+    common(t)
+    t.add_argument("--mazes", help="comma-separated mazes (default: all five); " + MAZE_HELP)
+    t.add_argument("--algos", help="comma-separated algorithms (default: all): " + ", ".join(ALGOS))
+    t.add_argument("--processes", type=int, default=None, help="worker processes (default: CPU count)")
+    t.add_argument("--json", action="store_true", help="print one JSON object {maze: {algo: {mean, stderr, trials}}}")
+    t.add_argument("--no-progress", action="store_true", help="no progress bar on stderr")
+    t.set_defaults(func=cmd_table)
+
+    s = sub.add_parser(
+        "show",
+        help="train once and draw the learned route (like fig. 3.3)",
+        description="Train one trial (seeded like `maze table`) and show the frozen greedy route.",
+    )
+    s.add_argument("--maze", required=True, help=MAZE_HELP)
+    s.add_argument("--algo", required=True, help="algorithm: " + ", ".join(ALGOS))
+    s.add_argument("--out", default=None, help="write a figure (.png, .pdf or .svg); without it the route is printed")
+    s.add_argument("--text", action="store_true", help="also print the route as text when --out is given")
+    s.add_argument("--trial", type=int, default=0, help="which trial's seed to use (default 0)")
+    common(s)
+    s.set_defaults(func=cmd_show)
