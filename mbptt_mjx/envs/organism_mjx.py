@@ -1,0 +1,159 @@
+"""The organism as an MJX point mass (`models/organism.xml`), differentiable through `mjx.step`.
+
+Physical reinterpretation of the thesis's motion law (eq. 4.3)
+``v = v_max tanh(|a|) a / (|a| + 1e-6)``, ``p += v``:
+
+* the body is a point mass (1 kg) on two horizontal slide joints ``x``, ``y``;
+* each joint has a velocity servo ``force = kv (ctrl - qvel)`` (``vx``, ``vy``);
+* actor output -> actuator command: ``ctrl = v_max tanh(|a|) a / (|a| + 1e-6)``
+  (the thesis's velocity, the same function as :class:`AnalyticBody`), in m/s,
+  held for one control period of 1 s (``custom/control_period``), i.e.
+  ``substeps`` calls of ``mjx.step`` with ``timestep = control_period / substeps``;
+* the servo is integrated with ``implicitfast`` (its damping ``kv`` is in the
+  implicit velocity update), so it is stable for any ``kv * timestep``.
+
+With the default *stiff* servo (kv = 100 N s/m, time constant m/kv = 0.01 s)
+the velocity reaches the command within the first substep and the body moves
+``ctrl * control_period`` per step, up to a lag of about ``(m/kv) |Δctrl|``
+(at most 0.004 m per change of command; the lag does not accumulate). A
+*soft* servo (small kv, e.g. :meth:`MJXBody.soft`) has momentum: it reaches a
+speed only after a few time constants and overshoots when the command turns.
+
+The carried body state is the minimal :class:`MJXState` (qpos, qvel): every
+``mjx.step`` starts from a template ``mjx.Data`` with these two fields (and
+``ctrl``) replaced, so no derived quantity is carried through the scan and the
+backward pass stores the least. Nothing collides (contype = conaffinity = 0),
+so MJX has no contacts and the constraint solver never runs.
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import mujoco
+from mujoco import mjx
+
+from mbptt_mjx.envs.base import safe_norm
+
+MODEL_PATH = Path(__file__).resolve().parents[2] / "models" / "organism.xml"
+INTEGRATORS = {
+    "euler": mujoco.mjtIntegrator.mjINT_EULER,
+    "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST,
+    "rk4": mujoco.mjtIntegrator.mjINT_RK4,
+}
+
+
+class MJXState(NamedTuple):
+    """The organism body's state: all that `mjx.step` needs from one step to the next."""
+
+    qpos: jax.Array  # (2,) joint positions x, y = position on the plane (m)
+    qvel: jax.Array  # (2,) joint velocities (m/s)
+
+
+def _numeric(m: mujoco.MjModel, name: str) -> float:
+    return float(m.numeric(name).data[0])
+
+
+class MJXBody:
+    """Point-mass organism body on MJX (see module docstring); the OrganismEnv body protocol.
+
+    Every keyword left as None takes the XML's value. `kv`: servo gain (N s/m);
+    `mass` (kg); `substeps`: `mjx.step` calls per control step; `integrator`:
+    "implicitfast" (default), "euler" or "rk4"; `checkpoint`: rematerialise each
+    substep in the backward pass (less memory, more compute).
+    """
+
+    name = "mjx"
+    action_size = 2
+
+    def __init__(
+        self,
+        *,
+        kv: float | None = None,
+        mass: float | None = None,
+        substeps: int | None = None,
+        integrator: str | None = None,
+        max_speed: float | None = None,
+        checkpoint: bool = False,
+        model_path: str | Path = MODEL_PATH,
+    ):
+        m = mujoco.MjModel.from_xml_path(str(model_path))
+        self.control_period = _numeric(m, "control_period")
+        self.substeps = int(substeps if substeps is not None else _numeric(m, "substeps"))
+        if self.substeps <= 0:
+            raise ValueError(f"substeps must be a positive integer, got {self.substeps}")
+        self.max_speed = float(max_speed if max_speed is not None else _numeric(m, "max_speed"))
+        m.opt.timestep = self.control_period / self.substeps
+        for a in ("vx", "vy"):  # |v| <= max_speed: the range never clips a command
+            m.actuator_ctrlrange[m.actuator(a).id] = (-self.max_speed, self.max_speed)
+        if integrator is not None:
+            if integrator not in INTEGRATORS:
+                raise ValueError(f"unknown integrator {integrator!r}; choose one of {', '.join(INTEGRATORS)}")
+            m.opt.integrator = INTEGRATORS[integrator]
+        # Addresses by name, once.
+        self.qpos_adr = [int(m.jnt_qposadr[m.joint(j).id]) for j in ("x", "y")]
+        self.dof_adr = [int(m.jnt_dofadr[m.joint(j).id]) for j in ("x", "y")]
+        self.act_ids = [m.actuator(a).id for a in ("vx", "vy")]
+        body_id = m.body("organism").id
+        if kv is not None:
+            if not kv > 0:
+                raise ValueError(f"kv must be positive, got {kv}")
+            for a in self.act_ids:
+                m.actuator_gainprm[a, 0] = kv
+                m.actuator_biasprm[a, 2] = -kv
+        if mass is not None:
+            if not mass > 0:
+                raise ValueError(f"mass must be positive, got {mass}")
+            m.body_mass[body_id] = mass
+        self.kv = float(m.actuator_gainprm[self.act_ids[0], 0])
+        self.mass = float(m.body_mass[body_id])
+        self.integrator = mujoco.mjtIntegrator(m.opt.integrator).name[len("mjINT_"):].lower()
+        self.checkpoint = checkpoint
+        self.mj_model = m  # CPU model, for rendering and checks
+        self.model = mjx.put_model(m, impl="jax")
+        self._data0 = mjx.make_data(self.model)  # template; its derived fields are recomputed each step
+        self._qpos_idx = jnp.asarray(self.qpos_adr)
+        self._dof_idx = jnp.asarray(self.dof_adr)
+        self._act_idx = jnp.asarray(self.act_ids)
+
+    @classmethod
+    def soft(cls, **kwargs) -> "MJXBody":
+        """A soft servo (time constant 0.5 s, half a control step) resolved by 10 substeps."""
+        return cls(**{"kv": 2.0, "substeps": 10, **kwargs})
+
+    @property
+    def time_constant(self) -> float:
+        """Servo time constant m / kv (s)."""
+        return self.mass / self.kv
+
+    # ---- body protocol ------------------------------------------------------
+    def init(self, pos: jax.Array) -> MJXState:
+        pos = jnp.asarray(pos, self._data0.qpos.dtype)
+        return MJXState(pos, jnp.zeros_like(pos))
+
+    def command(self, action: jax.Array) -> jax.Array:
+        """Actor output (2,) -> servo target velocities (vx, vy): the thesis's v (eq. 4.3a)."""
+        n = safe_norm(action)
+        return self.max_speed * jnp.tanh(n) * action / (n + 1e-6)
+
+    def physics_step(self, state: MJXState, ctrl: jax.Array) -> MJXState:
+        """One `mjx.step` from (qpos, qvel) under actuator controls `ctrl` (vx, vy)."""
+        d = self._data0.replace(
+            qpos=self._data0.qpos.at[self._qpos_idx].set(state.qpos),
+            qvel=self._data0.qvel.at[self._dof_idx].set(state.qvel),
+            ctrl=self._data0.ctrl.at[self._act_idx].set(ctrl),
+        )
+        d = mjx.step(self.model, d)
+        return MJXState(d.qpos[self._qpos_idx], d.qvel[self._dof_idx])
+
+    def step(self, state: MJXState, action: jax.Array) -> MJXState:
+        ctrl = self.command(action)
+        sub = jax.checkpoint(self.physics_step) if self.checkpoint else self.physics_step
+        state, _ = jax.lax.scan(lambda s, _: (sub(s, ctrl), None), state, None, length=self.substeps)
+        return state
+
+    def position(self, state: MJXState) -> jax.Array:
+        return state.qpos
