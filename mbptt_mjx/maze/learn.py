@@ -84,11 +84,17 @@ def _pick(q: list[float], rand) -> int:
 
 
 def train_tabular(
-    maze: Maze, memory: bool, episodes: int, seed: int, config: QConfig = QConfig()
+    maze: Maze,
+    memory: bool,
+    episodes: int,
+    seed: int,
+    config: QConfig = QConfig(),
+    q_init: np.ndarray | None = None,
 ) -> np.ndarray:
     """Train Q-learning with (``memory=True``) or without the memory table.
 
-    Returns Q of shape (H, W, 2, 2, 2, 2, 4) with memory, (H, W, 4) without.
+    Returns Q of shape (H, W, 2, 2, 2, 2, 4) with memory, (H, W, 4) without;
+    training starts from zeros, or from ``q_init`` (same shape) if given.
     """
     rng = random.Random(seed)
     rand = rng.random
@@ -100,7 +106,11 @@ def train_tabular(
     exits = [y * W + x for y, x in maze.exits]
     n_exits = len(exits)
     per_cell = 16 if memory else 1
-    Q = [0.0] * (n_cells * per_cell * 4)
+    shape = (maze.height, maze.width, 2, 2, 2, 2, 4) if memory else (maze.height, maze.width, 4)
+    if q_init is None:
+        Q = [0.0] * (n_cells * per_cell * 4)
+    else:
+        Q = np.asarray(q_init, dtype=np.float64).reshape(shape).ravel().tolist()
     for ep in range(episodes):
         goal = exits[ep % n_exits]
         C = [0] * n_cells
@@ -130,7 +140,6 @@ def train_tabular(
             Q[b + a] += lr * (REWARD + gamma * max(Q[b2 : b2 + 4]) - Q[b + a])
             cell = nxt
             b = b2
-    shape = (maze.height, maze.width, 2, 2, 2, 2, 4) if memory else (maze.height, maze.width, 4)
     return np.array(Q, dtype=np.float64).reshape(shape)
 
 
@@ -221,13 +230,18 @@ def evaluate(
 
 
 def train_reference(
-    maze: Maze, memory: bool, episodes: int, seed: int, config: QConfig = QConfig()
+    maze: Maze,
+    memory: bool,
+    episodes: int,
+    seed: int,
+    config: QConfig = QConfig(),
+    q_init: np.ndarray | None = None,
 ) -> np.ndarray:
     """:func:`train_tabular` written plainly over :class:`MazeEnv` (slow; for tests)."""
     rng = random.Random(seed)
     env = MazeEnv(maze, config.max_steps)
     shape = (maze.height, maze.width, 2, 2, 2, 2, 4) if memory else (maze.height, maze.width, 4)
-    Q = np.zeros(shape)
+    Q = np.zeros(shape) if q_init is None else np.array(q_init, dtype=np.float64).reshape(shape)
 
     def s_of() -> tuple[int, ...]:
         return env.state() if memory else env.pos
