@@ -342,3 +342,13 @@ def summarise(outcomes: dict) -> dict:
         "mean_return": float(np.mean(outcomes["return"])),
         "mean_tanh_return": float(np.mean(outcomes["tanh_return"])),
     }
+
+
+def default_train_config(exp: BicycleConfig | None = None):
+    """Defaults for bicycle BPTT (docs/bicycle.md says how they were chosen):
+    batch 100 rides, Adam, the gradient's global norm clipped (long horizons
+    give rare, huge gradients once a ride falls), validation on 100 fixed rides."""
+    from mbptt_mjx.bptt import TrainConfig
+
+    return TrainConfig(iterations=1000, batch_size=100, lr=1e-3, grad_clip=1.0, eval_every=50,
+                       val_episodes=100, val_seed=20231)

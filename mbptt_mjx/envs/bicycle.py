@@ -20,8 +20,9 @@ One step of the *original C code* (semi-implicit Euler), reproduced here:
 2. rates first, then angles with the NEW rates
    (omega_dot += omega_ddot dt; omega += omega_dot dt; same for theta);
 3. handlebar clipped to +-1.3963 rad (80 degrees), theta_dot is NOT reset;
-4. tyres moved along a chord of their turning circle, using the OLD heading psi
-   and the NEW theta::
+4. tyres moved along a chord of their turning circle, using the OLD heading psi,
+   the NEW theta in the direction and the OLD theta in the radii r_f, r_b (the
+   code computes the radii before the physics update)::
 
        front += v dt (-sin(psi + theta + s_f), cos(psi + theta + s_f)),
                 s_f = sign(psi + theta) asin(v dt / (2 r_f))
@@ -209,7 +210,8 @@ def step(
         omega = jnp.clip(omega, -jnp.pi / 2, jnp.pi / 2)
 
     vdt = p.v * p.dt
-    sin_t, tan_t = jnp.sin(theta), jnp.tan(theta)
+    # the code computes r_f, r_b from the OLD theta (before the physics update)
+    sin_t, tan_t = jnp.sin(s.theta), jnp.tan(s.theta)
     if chord == "original":
         chord_f = jnp.sign(s.psi + theta) * jnp.arcsin(jnp.minimum(vdt * jnp.abs(sin_t) / (2 * p.l), 1.0))
         chord_b = jnp.sign(s.psi) * jnp.arcsin(jnp.minimum(vdt * jnp.abs(tan_t) / (2 * p.l), 1.0))

@@ -1,0 +1,243 @@
+"""`mbptt bicycle ...`: simulate, train and evaluate the Randløv bicycle."""
+
+from __future__ import annotations
+
+import argparse
+
+from mbptt_mjx.cli import CLIError
+from mbptt_mjx.commands import common
+
+MODELS = ("analytic", "mjx")
+
+
+def _penalty_list(text: str) -> tuple[str, ...]:
+    from mbptt_mjx.bicycle import PENALTIES
+
+    if text.strip().lower() in ("", "none"):
+        return ()
+    names = tuple(p.strip() for p in text.split(",") if p.strip())
+    bad = [p for p in names if p not in PENALTIES]
+    if bad:
+        raise argparse.ArgumentTypeError(
+            f"unknown penalty {bad[0]!r}; give a comma-separated subset of {','.join(PENALTIES)} or 'none'")
+    return names
+
+
+def _angle(text: str) -> float:
+    v = common.finite_float(text)
+    if not 0 <= v <= 180:
+        raise argparse.ArgumentTypeError(f"expected an angle between 0 and 180 degrees, got {v}")
+    return v
+
+
+def _nonneg_float(text: str) -> float:
+    v = common.finite_float(text)
+    if v < 0:
+        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {v}")
+    return v
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("bicycle", help="the Randløv bicycle (thesis ch. 4.3, appendix 2)",
+                       description="Balance the Randløv & Alstrøm (1998) bicycle and ride it to a goal by BPTT.")
+    bsub = p.add_subparsers(dest="command", metavar="{simulate,train,eval}")
+    bsub.required = True
+    fmt = argparse.ArgumentDefaultsHelpFormatter
+
+    s = bsub.add_parser("simulate", formatter_class=fmt, help="open-loop ride with constant torque and lean",
+                        description="Open-loop ride of the original model (no omega clip, no noise) from the "
+                                    "upright start: back tyre (0, 0), front tyre (0, l), heading +y.")
+    s.add_argument("--model", default="analytic", help=f"bicycle body: {', '.join(MODELS)}")
+    s.add_argument("--torque", type=common.finite_float, default=0.0, help="T, handlebar torque (N m), applied as given")
+    s.add_argument("--lean", type=common.finite_float, default=0.0, help="d, centre-of-mass displacement (m), as given")
+    s.add_argument("--steps", type=common.positive_int, required=True, help="N, steps of 0.01 s")
+    s.add_argument("--omega0", type=common.finite_float, default=0.0, help="initial roll angle (rad)")
+    s.add_argument("--wheelbase", choices=["always", "branch"], default="always",
+                   help="wheelbase correction every step, or only past 0.01 m drift (the code's branch)")
+    s.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    s.set_defaults(func=cmd_simulate)
+
+    t = bsub.add_parser("train", formatter_class=fmt, help="train by BPTT (several seeds at once)",
+                        description="Train the thesis's bicycle actor by BPTT. Writes DIR/metrics.json and checkpoints.")
+    add_task_options(t)
+    t.add_argument("--truncate", type=common.positive_int, help="truncated-BPTT window in steps (divides --steps)")
+    common.add_train_options(t, default_out="runs/bicycle")
+    t.set_defaults(func=cmd_train)
+
+    e = bsub.add_parser("eval", formatter_class=fmt, help="evaluate a checkpoint on fresh rides",
+                        description="Evaluate a checkpoint on N rides drawn from --seed (starts and goals from the "
+                                    "training task's distribution unless overridden).")
+    e.add_argument("checkpoint", help="checkpoint file, or run folder (its latest checkpoint)")
+    e.add_argument("--episodes", type=common.positive_int, default=100, help="rides per seed")
+    e.add_argument("--seed", type=int, default=1, help="seed of the evaluation sample")
+    e.add_argument("--goal-distance", type=common.positive_float, help="m (default: the training task's)")
+    e.add_argument("--goal-radius", type=common.positive_float, help="m, reached within this radius (default 1)")
+    e.add_argument("--goal-angle", type=_angle, help="degrees off the initial heading (default: the training task's)")
+    e.add_argument("--steps", type=common.positive_int, help="steps per ride (default: the training horizon)")
+    e.add_argument("--lean-noise", type=_nonneg_float, help="m, uniform noise on d (default: the training task's)")
+    e.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    e.set_defaults(func=cmd_eval)
+
+
+def add_task_options(p: argparse.ArgumentParser) -> None:
+    g = p.add_argument_group("experiment")
+    g.add_argument("--model", default="analytic", help=f"bicycle body: {', '.join(MODELS)}")
+    g.add_argument("--reward", choices=["goal", "forward"], default="goal",
+                   help="progress toward the goal (psi_g observed) or forward +y progress (psi observed)")
+    g.add_argument("--penalties", type=_penalty_list, default=("theta", "omega"),
+                   help="barrier penalties switched on: comma-separated subset of theta,omega,psi, or none")
+    g.add_argument("--tanh", action=argparse.BooleanOptionalAction, default=True,
+                   help="wrap the summed penalties in tanh (the thesis's tanh wrapper)")
+    g.add_argument("--terminate", action=argparse.BooleanOptionalAction, default=False,
+                   help="end a ride early at |omega| >= pi/9")
+    g.add_argument("--clip-omega", action=argparse.BooleanOptionalAction, default=True,
+                   help="thesis variant: omega clipped to +-pi/2, a fallen bike keeps moving")
+    g.add_argument("--randomise-start", action="store_true",
+                   help="theta, omega ~ N(0, 1 deg), x_b ~ U(-60, 60), x_f - x_b ~ U(-1/4, 1/4)")
+    g.add_argument("--goal-distance", type=common.positive_float, default=30.0, help="m from the front tyre")
+    g.add_argument("--goal-angle", type=_angle, default=90.0, help="goal up to this many degrees off the heading")
+    g.add_argument("--goal-radius", type=common.positive_float, default=1.0, help="m, counted as reached within it")
+    g.add_argument("--steps", type=common.positive_int, default=1000, help="steps per training ride (0.01 s each)")
+    g.add_argument("--lean-noise", type=_nonneg_float, default=0.0, help="m, uniform noise on d (Randløv: 0.02)")
+
+
+def _check_model(name: str) -> None:
+    if name == "mjx":
+        raise CLIError("model 'mjx' is not available yet; use --model analytic")
+    if name not in MODELS:
+        raise CLIError(f"unknown model {name!r}; choose one of {', '.join(MODELS)}")
+
+
+def experiment_config(args: argparse.Namespace):
+    from mbptt_mjx.bicycle import BicycleConfig, BicycleTaskConfig
+
+    _check_model(args.model)
+    try:
+        task = BicycleTaskConfig(
+            reward=args.reward, penalties=args.penalties, tanh=args.tanh, terminate=args.terminate,
+            clip_omega=args.clip_omega, randomise_start=args.randomise_start, goal_distance=args.goal_distance,
+            goal_angle=args.goal_angle, goal_radius=args.goal_radius, horizon=args.steps,
+            lean_noise=args.lean_noise,
+        )
+        return BicycleConfig(model=args.model, task=task)
+    except ValueError as e:
+        raise CLIError(str(e)) from None
+
+
+def cmd_simulate(args: argparse.Namespace) -> int:
+    _check_model(args.model)
+    from mbptt_mjx.envs import bicycle as phys
+
+    import numpy as np
+
+    params = phys.BicycleParams()
+    try:
+        s0 = phys.initial_state(params, omega=args.omega0)
+        traj = phys.simulate(params, s0, args.torque, args.lean, args.steps, wheelbase=args.wheelbase)
+    except ValueError as e:
+        raise CLIError(str(e)) from None
+    names = {"omega": "omega", "omega_dot": "omega_dot", "theta": "theta", "theta_dot": "theta_dot",
+             "x_f": "xf", "y_f": "yf", "x_b": "xb", "y_b": "yb", "psi": "psi"}
+    out = {k: np.asarray(getattr(traj, f)).tolist() for k, f in names.items()}
+    out["fallen_at"] = phys.fallen_at(out["omega"])
+    out.update(model=args.model, torque=args.torque, lean=args.lean, steps=args.steps, dt=float(params.dt))
+    if args.json:
+        common.emit_json(out)
+    else:
+        fa = out["fallen_at"]
+        print(f"{args.steps} steps, T={args.torque} N m, d={args.lean} m: "
+              + (f"fallen (|omega| > pi/15) after {fa} steps" if fa is not None else "never fallen")
+              + f"; final omega {out['omega'][-1]:.4f} rad, theta {out['theta'][-1]:.4f} rad, "
+                f"front tyre ({out['x_f'][-1]:.3f}, {out['y_f'][-1]:.3f}) m, psi {out['psi'][-1]:.4f} rad")
+    return 0
+
+
+def rebuild(meta: dict, **task_changes):
+    import dataclasses
+
+    from mbptt_mjx.bicycle import BicycleConfig, make_env
+    from mbptt_mjx.bptt import Trainer
+
+    if meta.get("experiment") != "bicycle":
+        raise CLIError(f"this checkpoint is a {meta.get('experiment')!r} run, not a bicycle run")
+    exp = BicycleConfig.from_json(meta["config"])
+    if task_changes:
+        try:
+            exp = dataclasses.replace(exp, task=dataclasses.replace(exp.task, **task_changes))
+        except ValueError as e:
+            raise CLIError(str(e)) from None
+    _check_model(exp.model)
+    return Trainer(make_env(exp), exp.actor, common.train_config_from_meta(meta))
+
+
+def cmd_train(args: argparse.Namespace) -> int:
+    import dataclasses
+
+    from mbptt_mjx.bicycle import default_train_config, make_env
+    from mbptt_mjx.bptt import Trainer
+
+    exp = experiment_config(args)
+    cfg = common.train_config(args, default_train_config(exp))
+    if args.truncate is not None:
+        if exp.task.horizon % args.truncate:
+            raise CLIError(f"--truncate {args.truncate} must divide --steps {exp.task.horizon}")
+        cfg = dataclasses.replace(cfg, truncate=args.truncate)
+    out = common.prepare_out_dir(args.out, resume=args.resume)
+    seeds = list(range(args.seed, args.seed + args.seeds))
+    trainer = Trainer(make_env(exp), exp.actor, cfg)
+    meta = {"experiment": "bicycle", "config": exp.to_json()}
+    tk = exp.task
+    common.log(f"training {exp.model} bicycle, reward {tk.reward}, penalties {','.join(tk.penalties) or 'none'}, "
+               f"tanh {tk.tanh}, terminate {tk.terminate}, seeds {seeds}, {cfg.iterations} iterations "
+               f"x {cfg.batch_size} rides x {tk.horizon} steps -> {out}")
+    ts, hist, metrics = common.fit_run(trainer, seeds, out, meta, resume=args.resume, progress=not args.no_progress)
+    common.log(f"final validation return {metrics['final_validation_reward']:.3f} "
+               f"(per seed {[round(x, 3) for x in metrics['per_seed_final_validation_reward']]})")
+    if args.json:
+        common.emit_json({k: v for k, v in metrics.items() if k != "config"})
+    return 0
+
+
+def evaluate_checkpoint(trainer, ts, episodes: int, seed: int, steps: int | None = None) -> dict:
+    """Outcome fractions over every seed's `episodes` rides drawn from `seed`."""
+    import jax
+    import numpy as np
+
+    from mbptt_mjx.bicycle import evaluate, summarise
+
+    keys = jax.random.split(jax.random.key(seed), episodes)
+    fn = jax.jit(jax.vmap(lambda p: evaluate(trainer.env, trainer.policy, p, keys, steps)))
+    outcomes = jax.tree_util.tree_map(np.asarray, fn(ts.params))  # each (K, N)
+    result = summarise(outcomes)
+    result["episodes"] = episodes
+    k = outcomes["balanced"].shape[0]
+    result["per_seed"] = [summarise({n: v[i] for n, v in outcomes.items()}) for i in range(k)]
+    return result
+
+
+def cmd_eval(args: argparse.Namespace) -> int:
+    changes = {}
+    if args.goal_distance is not None:
+        changes["goal_distance"] = args.goal_distance
+    if args.goal_radius is not None:
+        changes["goal_radius"] = args.goal_radius
+    if args.goal_angle is not None:
+        changes["goal_angle"] = args.goal_angle
+    if args.steps is not None:
+        changes["horizon"] = args.steps
+    if args.lean_noise is not None:
+        changes["lean_noise"] = args.lean_noise
+    trainer, ts, meta = common.load_checkpoint(args.checkpoint, lambda m: rebuild(m, **changes))
+    tk = trainer.env.cfg
+    result = evaluate_checkpoint(trainer, ts, args.episodes, args.seed, tk.horizon)
+    result.update(iteration=meta["iteration"], seed=args.seed, steps=tk.horizon, goal_distance=tk.goal_distance,
+                  goal_angle=tk.goal_angle, goal_radius=tk.goal_radius, lean_noise=tk.lean_noise)
+    if args.json:
+        common.emit_json(result)
+    else:
+        print(f"{args.episodes} rides x {len(result['per_seed'])} seeds, {tk.horizon} steps, goal "
+              f"{tk.goal_distance:g} m up to {tk.goal_angle:g} deg off (radius {tk.goal_radius:g} m): "
+              f"balanced {result['balanced_fraction']:.3f}, progress ratio {result['mean_progress_ratio']:.3f}, "
+              f"reached {result['goal_reached_fraction']:.3f}")
+    return 0
+

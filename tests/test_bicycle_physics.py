@@ -1,0 +1,179 @@
+"""The analytic Randløv bicycle: properties that catch a wrong update order or sign.
+
+The suite runs in float64 (tests/conftest.py).
+"""
+
+import math
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from mbptt_mjx.envs import bicycle as phys
+
+P = phys.BicycleParams()
+
+
+def original_c_step(s: dict, T: float, d: float) -> dict:
+    """A literal transcription of the original C update (with its 9999999
+    sentinel, its branches and its sign(psi + theta) chord), plain floats."""
+    dt, v, g, c, dcm, h, l = 0.01, 10 / 3.6, 9.82, 0.66, 0.3, 0.94, 1.11
+    mc, md, mp, r = 15.0, 1.7, 60.0, 0.34
+    m = mc + mp
+    sd = v / r
+    i_bike = 13 / 3 * mc * h * h + mp * (h + dcm) ** 2
+    i_dc, i_dv, i_dl = md * r * r, 1.5 * md * r * r, 0.5 * md * r * r
+    sign = lambda x: (x > 0) - (x < 0)  # noqa: E731
+    s = dict(s)
+    if s["theta"] == 0:
+        rcm = rf = rb = 9999999.0
+    else:
+        rcm = math.sqrt((l - c) ** 2 + l * l / math.tan(s["theta"]) ** 2)
+        rf = l / abs(math.sin(s["theta"]))
+        rb = l / abs(math.tan(s["theta"]))
+    phi = s["omega"] + math.atan(d / h)
+    wdd = (h * m * g * math.sin(phi) - math.cos(phi) * (
+        i_dc * sd * s["theta_dot"] + sign(s["theta"]) * v * v * (md * r * (1 / rf + 1 / rb) + m * h / rcm))) / i_bike
+    tdd = (T - i_dv * s["omega_dot"] * sd) / i_dl
+    s["omega_dot"] += wdd * dt
+    s["omega"] += s["omega_dot"] * dt
+    s["theta_dot"] += tdd * dt
+    s["theta"] += s["theta_dot"] * dt
+    if abs(s["theta"]) > 1.3963:
+        s["theta"] = sign(s["theta"]) * 1.3963
+    psi = s["psi"]
+    temp = v * dt / (2 * rf)
+    temp = sign(psi + s["theta"]) * (math.pi / 2 if temp > 1 else math.asin(temp))
+    s["xf"] += v * dt * -math.sin(psi + s["theta"] + temp)
+    s["yf"] += v * dt * math.cos(psi + s["theta"] + temp)
+    temp = v * dt / (2 * rb)
+    temp = sign(psi) * (math.pi / 2 if temp > 1 else math.asin(temp))
+    s["xb"] += v * dt * -math.sin(psi + temp)
+    s["yb"] += v * dt * math.cos(psi + temp)
+    dist = math.hypot(s["xf"] - s["xb"], s["yf"] - s["yb"])
+    if abs(dist - l) > 0.01:
+        s["xb"] += (s["xb"] - s["xf"]) * (l - dist) / dist
+        s["yb"] += (s["yb"] - s["yf"]) * (l - dist) / dist
+    temp = s["yf"] - s["yb"]
+    if s["xf"] == s["xb"] and temp < 0:
+        s["psi"] = math.pi
+    elif temp > 0:
+        s["psi"] = math.atan((s["xb"] - s["xf"]) / temp)
+    else:
+        s["psi"] = sign(s["xb"] - s["xf"]) * math.pi / 2 - math.atan(temp / (s["xb"] - s["xf"]))
+    s["omega_ddot"] = wdd
+    return s
+
+
+FIELDS = ("omega", "omega_dot", "theta", "theta_dot", "xf", "yf", "xb", "yb", "psi")
+
+
+@pytest.fixture(scope="module")
+def jit_step():
+    return jax.jit(lambda s, T, d: phys.step(P, s, T, d, wheelbase="branch"))
+
+
+def test_step_matches_a_literal_transcription_of_the_original_code(jit_step):
+    rng = np.random.default_rng(0)
+    s = phys.initial_state(P, omega=0.02)
+    ref = {f: float(getattr(s, f)) for f in FIELDS}
+    for n in range(400):
+        T, d = float(rng.uniform(-2, 2)), float(rng.uniform(-0.02, 0.02))
+        s = jit_step(s, T, d)
+        ref = original_c_step(ref, T, d)
+        if abs(ref["omega"]) > 1.0:  # fallen far beyond the task: stop comparing
+            break
+    assert n > 100
+    got = np.array([float(getattr(s, f)) for f in FIELDS])
+    want = np.array([ref[f] for f in FIELDS])
+    np.testing.assert_allclose(got, want, rtol=1e-9, atol=1e-9)
+
+
+def test_zero_torque_conserves_theta_dot_next_plus_k_omega():
+    traj = phys.simulate(P, phys.initial_state(P, omega=0.01), 0.0, 0.01, 300)
+    q = np.asarray(traj.theta_dot[1:] + P.k_conserved * traj.omega[:-1])
+    assert float(np.max(np.abs(traj.omega))) > 0.5  # the bike really moved (and the handlebar clipped)
+    np.testing.assert_allclose(q, q[0], atol=1e-10)
+    # the same quantity with the *same-step* omega (a wrong pairing) is not conserved
+    q_wrong = np.asarray(traj.theta_dot + P.k_conserved * traj.omega)
+    assert np.ptp(q_wrong) > 1e-3
+
+
+def test_upright_is_unstable_with_a_positive_real_eigenvalue():
+    ev = np.linalg.eigvals(np.asarray(phys.continuous_jacobian(P)))
+    real = ev[np.abs(ev.imag) < 1e-9].real
+    assert real.max() == pytest.approx(4.7115, abs=1e-3)
+
+    # the discrete map of one step has a real eigenvalue > 1 too
+    def f(x):
+        s = phys.initial_state(P)._replace(omega=x[0], omega_dot=x[1], theta=x[2], theta_dot=x[3])
+        n = phys.step(P, s, 0.0, 0.0)
+        return jnp.stack([n.omega, n.omega_dot, n.theta, n.theta_dot])
+
+    evd = np.linalg.eigvals(np.asarray(jax.jacfwd(f)(jnp.zeros(4))))
+    assert np.max(evd[np.abs(evd.imag) < 1e-9].real) > 1.04
+
+
+def test_lean_tips_the_bike_toward_the_lean():
+    traj = phys.simulate(P, phys.initial_state(P), 0.0, 0.02, 40)
+    assert float(traj.omega[-1]) > 0.005 and float(traj.omega_dot[-1]) > 0
+    traj = phys.simulate(P, phys.initial_state(P), 0.0, -0.02, 40)
+    assert float(traj.omega[-1]) < -0.005
+
+
+def test_torque_steers_left_turns_left_and_tips_the_bike_outward():
+    traj = phys.simulate(P, phys.initial_state(P), 1.0, 0.0, 30)
+    assert float(traj.theta[-1]) > 0.1  # positive torque: handlebar to the left
+    assert float(traj.omega[-1]) < -0.005  # centrifugal term tips it the other way
+    assert float(traj.psi[-1]) > 0 and float(traj.xf[-1]) < 0  # heading turned counter-clockwise
+
+
+def test_handlebar_clip_keeps_theta_dot():
+    s = phys.initial_state(P, theta=1.39)._replace(theta_dot=jnp.asarray(5.0))
+    n = phys.step(P, s, 0.0, 0.0)
+    assert float(n.theta) == pytest.approx(phys.HANDLEBAR_LIMIT)
+    assert float(n.theta_dot) > 4.0
+
+
+def test_where_free_forms_equal_the_sign_and_radius_forms_and_are_smooth_at_zero():
+    p = P
+    for th in (-1.2, -0.3, -1e-4, 1e-4, 0.2, 1.3):
+        rf, rb = p.l / abs(math.sin(th)), p.l / abs(math.tan(th))
+        rcm = math.sqrt((p.l - p.c) ** 2 + p.l**2 / math.tan(th) ** 2)
+        s = phys.initial_state(p, theta=th)
+        got, _ = phys.accelerations(p, s, 0.0, 0.0)
+        want = -(p.v**2 * math.copysign(1, th) * (p.m_d * p.r * (1 / rf + 1 / rb) + p.mass * p.h / rcm)) / p.i_bc
+        assert float(got) == pytest.approx(want, rel=1e-12)
+    g = jax.grad(lambda th: phys.accelerations(p, phys.initial_state(p)._replace(theta=th), 0.0, 0.0)[0])(0.0)
+    lin = -p.v**2 * (2 * p.m_d * p.r / p.l + p.mass * p.h / p.l) / p.i_bc
+    assert float(g) == pytest.approx(lin, rel=1e-12)
+
+
+def test_wheelbase_always_stays_exact_and_heading_matches_tyres():
+    traj = phys.simulate(P, phys.initial_state(P), 0.3, 0.0, 200)
+    dist = np.hypot(traj.xf - traj.xb, traj.yf - traj.yb)
+    np.testing.assert_allclose(dist, P.l, atol=1e-12)
+    np.testing.assert_allclose(np.asarray(traj.psi), np.arctan2(traj.xb - traj.xf, traj.yf - traj.yb))
+
+
+def test_goal_angle_sign_convention():
+    s = phys.initial_state(P)  # front (0, l), heading +y
+    assert float(phys.goal_angle(s, jnp.array([0.0, 30.0]))) == pytest.approx(0.0)
+    assert float(phys.goal_angle(s, jnp.array([-30.0, P.l]))) == pytest.approx(-math.pi / 2)  # left
+    assert float(phys.goal_angle(s, jnp.array([30.0, P.l]))) == pytest.approx(math.pi / 2)  # right
+    assert abs(float(phys.goal_angle(s, jnp.array([0.0, -30.0])))) == pytest.approx(math.pi)
+
+
+def test_simulate_rejects_bad_input():
+    with pytest.raises(ValueError, match="steps must be a positive integer"):
+        phys.simulate(P, phys.initial_state(P), 0.0, 0.0, 0)
+    with pytest.raises(ValueError, match="not finite in omega"):
+        phys.simulate(P, phys.initial_state(P, omega=float("nan")), 0.0, 0.0, 10)
+    with pytest.raises(ValueError, match="unknown wheelbase"):
+        phys.step(P, phys.initial_state(P), 0.0, 0.0, wheelbase="sometimes")
+
+
+def test_fallen_at_counts_steps_from_one():
+    assert phys.fallen_at([0.0, 0.1, 0.3, 0.5]) == 2
+    assert phys.fallen_at([0.0, 0.1]) is None
