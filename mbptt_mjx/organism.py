@@ -58,3 +58,10 @@ def make_body(name: str, **kwargs: Any) -> Any:
 def make_env(cfg: OrganismConfig) -> Any:
     """The memory-wrapped organism env of `cfg`."""
     return with_memory(OrganismEnv(make_body(cfg.body), cfg.task), cfg.memory, cfg.memory_nodes)
+
+
+def default_train_config(cfg: OrganismConfig):
+    """The tuned training defaults for `cfg` (see docs/organism.md)."""
+    from mbptt_mjx.bptt import TrainConfig
+
+    return TrainConfig(iterations=10_000, batch_size=100, lr=1e-3, eval_every=500)

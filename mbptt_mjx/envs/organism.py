@@ -34,6 +34,7 @@ class OrganismTaskConfig:
     food_range: float = 4.0  # poe task: food xy ~ U[-r, r]^2
     food_z_range: float = 0.5  # poe task: food z ~ U[-r, r]
     length_scale: float = 8.0  # the 8 in exp(-|p - p_food|^2 / 8)
+    sensor_gain: float = 1.0  # the actor observes gain * d(p): an input scaling, not new information
 
     def __post_init__(self):
         if self.task not in TASKS:
@@ -101,7 +102,7 @@ class OrganismEnv:
     def _obs(self, pos: jax.Array, food: Food) -> jax.Array:
         parts = []
         if self.cfg.observes_sensor:
-            parts.append(food_density(self.cfg, food, pos)[None])
+            parts.append(self.cfg.sensor_gain * food_density(self.cfg, food, pos)[None])
         if self.cfg.observes_xy:
             parts.append(pos)
         return jnp.concatenate(parts) if parts else jnp.zeros((0,), pos.dtype)

@@ -1,0 +1,191 @@
+"""`mbptt organism ...`: train, evaluate and plot the food-seeking organism."""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+from pathlib import Path
+
+from mbptt_mjx.cli import CLIError
+from mbptt_mjx.commands import common
+
+MEMORY_TYPES = ("none", "identity", "mgu", "gru", "lstm", "caru")
+
+
+def register(sub: argparse._SubParsersAction) -> None:
+    p = sub.add_parser("organism", help="the food-seeking organism (thesis ch. 4.2, 5, 6)",
+                       description="The food-seeking organism: BPTT with memory cells inside the env step.")
+    osub = p.add_subparsers(dest="command", metavar="{train,eval,plot}")
+    osub.required = True
+
+    t = osub.add_parser("train", help="train by BPTT (several seeds at once)",
+                        description="Train the organism by BPTT. Writes DIR/metrics.json, checkpoints and figures.",
+                        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    g = t.add_argument_group("experiment")
+    g.add_argument("--body", choices=["analytic", "mjx"], default="analytic",
+                   help="thesis kinematics, or the MJCF point mass differentiated through mjx.step")
+    g.add_argument("--task", choices=["fixed", "poe"], default="poe",
+                   help="fixed food at the origin (ch. 4), or the partially observable random food pile (ch. 5/6)")
+    g.add_argument("--memory", choices=MEMORY_TYPES, default="mgu", help="memory cell inside the env step")
+    g.add_argument("--memory-nodes", type=common.nonneg_int, default=20, help="m, memory nodes")
+    g.add_argument("--hidden", type=common.positive_int, default=20, help="width of the actor's tanh hidden layer")
+    g.add_argument("--horizon", type=common.positive_int, default=30, help="L, control steps per episode")
+    g.add_argument("--no-sensor", action="store_true", help="ablation: the actor does not see the food sensor")
+    g.add_argument("--sees-xy", action="store_true", help="the actor also sees its position (x, y) (eq. 5.1)")
+    common.add_train_options(t, default_out="runs/organism")
+    t.set_defaults(func=cmd_train)
+
+    e = osub.add_parser("eval", help="evaluate a checkpoint on a fresh sample of episodes",
+                        description="Evaluate every seed of a checkpoint on N fresh episodes drawn from --seed.",
+                        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    e.add_argument("checkpoint", help="checkpoint file, or run folder (its latest checkpoint)")
+    e.add_argument("--episodes", type=common.positive_int, default=10_000, help="episodes per seed")
+    e.add_argument("--seed", type=int, default=1, help="seed of the evaluation sample")
+    e.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    e.set_defaults(func=cmd_eval)
+
+    pl = osub.add_parser("plot", help="learning curve and top-down trajectories of a run",
+                         formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+    pl.add_argument("checkpoint", help="checkpoint file, or run folder")
+    pl.add_argument("--episodes", type=common.positive_int, default=8, help="trajectories to draw")
+    pl.add_argument("--seed", type=int, default=3, help="seed of the drawn episodes")
+    pl.add_argument("--out", help="folder for the PNGs (default: the run folder)")
+    pl.set_defaults(func=cmd_plot)
+
+
+def experiment_config(args: argparse.Namespace):
+    from mbptt_mjx.envs.organism import OrganismTaskConfig
+    from mbptt_mjx.organism import OrganismConfig
+    from mbptt_mjx.policy import ActorConfig
+
+    try:
+        task = OrganismTaskConfig(
+            task=args.task, horizon=args.horizon,
+            sensor=False if args.no_sensor else None,
+            sees_xy=True if args.sees_xy else None,
+        )
+        return OrganismConfig(body=args.body, task=task, memory=args.memory,
+                              memory_nodes=args.memory_nodes, actor=ActorConfig(hidden=(args.hidden,)))
+    except ValueError as e:
+        raise CLIError(str(e)) from None
+
+
+def default_train_config(exp):
+    """Tuned defaults (docs/organism.md says how they were chosen)."""
+    from mbptt_mjx.organism import default_train_config as d
+
+    return d(exp)
+
+
+def rebuild(meta: dict):
+    from mbptt_mjx.bptt import Trainer
+    from mbptt_mjx.organism import OrganismConfig, make_env
+
+    if meta.get("experiment") != "organism":
+        raise CLIError(f"this checkpoint is a {meta.get('experiment')!r} run, not an organism run")
+    exp = OrganismConfig.from_json(meta["config"])
+    return Trainer(make_env(exp), exp.actor, common.train_config_from_meta(meta))
+
+
+def cmd_train(args: argparse.Namespace) -> int:
+    exp = experiment_config(args)
+    cfg = common.train_config(args, default_train_config(exp))
+    out = common.prepare_out_dir(args.out, resume=args.resume)
+    from mbptt_mjx.bptt import Trainer
+    from mbptt_mjx.organism import make_env
+
+    seeds = list(range(args.seed, args.seed + args.seeds))
+    trainer = Trainer(make_env(exp), exp.actor, cfg)
+    meta = {"experiment": "organism", "config": exp.to_json()}
+    common.log(f"training {exp.body} organism, task {exp.task.task}, memory {exp.memory} "
+               f"(m={exp.memory_nodes}), seeds {seeds}, {cfg.iterations} iterations -> {out}")
+    ts, hist, metrics = common.fit_run(trainer, seeds, out, meta, resume=args.resume, progress=not args.no_progress)
+    write_figures(trainer, ts, hist, exp, out)
+    common.log(f"final validation reward {metrics['final_validation_reward']:.3f} "
+               f"(per seed {[round(x, 3) for x in metrics['per_seed_final_validation_reward']]})")
+    if args.json:
+        common.emit_json({k: v for k, v in metrics.items() if k != "config"})
+    return 0
+
+
+def evaluate(trainer, ts, episodes: int, seed: int) -> dict:
+    """Per-seed mean returns on `episodes` fresh episodes drawn from `seed`."""
+    import jax
+    import numpy as np
+
+    states = trainer.batch_states(jax.random.key(seed), episodes)
+    rets = np.asarray(jax.jit(jax.vmap(lambda p: trainer.returns(p, states)[0]))(ts.params))  # (K, N)
+    per_episode = rets.mean(axis=0)  # average over seeds: the sample noise of the mean
+    return {
+        "mean_reward": float(rets.mean()),
+        "per_seed": [float(x) for x in rets.mean(axis=1)],
+        "per_seed_stderr": [float(x) for x in rets.std(axis=1, ddof=1) / np.sqrt(episodes)],
+        "stderr": float(per_episode.std(ddof=1) / np.sqrt(episodes)),
+        "episodes": episodes,
+        "seed": seed,
+    }
+
+
+def cmd_eval(args: argparse.Namespace) -> int:
+    trainer, ts, meta = common.load_checkpoint(args.checkpoint, rebuild)
+    result = evaluate(trainer, ts, args.episodes, args.seed)
+    result["iteration"] = meta["iteration"]
+    if args.json:
+        common.emit_json(result)
+    else:
+        print(f"mean reward {result['mean_reward']:.3f} +- {result['stderr']:.3f} (stderr) over "
+              f"{args.episodes} episodes x {len(result['per_seed'])} seeds; per seed "
+              f"{[round(x, 3) for x in result['per_seed']]}")
+    return 0
+
+
+def trajectories(trainer, params, episodes: int, seed: int):
+    """(positions (n, T+1, 2), food xy (n, 2)) of one seed's params."""
+    import jax
+    import jax.numpy as jnp
+    import numpy as np
+
+    from mbptt_mjx.bptt import rollout
+
+    env = trainer.env
+    states = trainer.batch_states(jax.random.key(seed), episodes)
+
+    def one(s):
+        _, traj = rollout(env, trainer.policy, params, s, trainer.horizon, record=True)
+        path = jax.vmap(env.position)(traj.state)
+        return jnp.concatenate([env.position(s)[None], path])
+
+    paths = np.asarray(jax.jit(jax.vmap(one))(states))
+    return paths, np.asarray(states.task.xy)
+
+
+def write_figures(trainer, ts, hist, exp, out: Path, episodes: int = 8, seed: int = 3) -> list[Path]:
+    from mbptt_mjx.bptt import unstack
+    from mbptt_mjx.envs.organism import stand_still_return
+    from mbptt_mjx import plots
+
+    name = f"{exp.body} body, {exp.task.task} task, memory {exp.memory}"
+    hl = {"omniscient bound 25.21": 25.21} if exp.task.task == "poe" else {"bound 25.21": 25.21}
+    if exp.task.task == "poe":
+        hl["stand still 10.73"] = stand_still_return(exp.task)
+    files = [plots.learning_curve_png(out / "learning_curve.png", {exp.memory: (hist.iteration, hist.validation_reward)},
+                                      title=f"Organism: {name}", hlines=hl)]
+    best = int(max(range(len(hist.validation_reward[-1])), key=lambda i: hist.validation_reward[-1][i]))
+    paths, foods = trajectories(trainer, unstack(ts.params, best), episodes, seed)
+    files.append(plots.trajectories_png(out / "trajectories.png", paths, foods,
+                                        title=f"{name} (seed index {best})"))
+    return files
+
+
+def cmd_plot(args: argparse.Namespace) -> int:
+    from mbptt_mjx.bptt import History
+    from mbptt_mjx.organism import OrganismConfig
+
+    trainer, ts, meta = common.load_checkpoint(args.checkpoint, rebuild)
+    out = Path(args.out) if args.out else Path(args.checkpoint if Path(args.checkpoint).is_dir() else Path(args.checkpoint).parent.parent)
+    common.prepare_out_dir(out, resume=True)
+    files = write_figures(trainer, ts, History(**meta["history"]), OrganismConfig.from_json(meta["config"]), out,
+                          episodes=args.episodes, seed=args.seed)
+    for f in files:
+        print(f)
+    return 0

@@ -1,0 +1,115 @@
+"""`mbptt organism ...` end to end: outputs, resume, and bad input that loses nothing."""
+
+import json
+import os
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from mbptt_mjx.cli import main
+
+FAST = ["--task", "fixed", "--memory", "mgu", "--memory-nodes", "3", "--hidden", "8", "--horizon", "10",
+        "--batch-size", "8", "--eval-every", "20", "--val-episodes", "64", "--no-progress"]
+
+
+def run_cli(args, capsys):
+    code = main(args)
+    out, err = capsys.readouterr()
+    return code, out, err
+
+
+@pytest.fixture(scope="module")
+def trained(tmp_path_factory):
+    out = tmp_path_factory.mktemp("run")
+    code = main(["organism", "train", *FAST, "--iterations", "40", "--seeds", "2", "--seed", "5",
+                 "--out", str(out), "--json"])
+    assert code == 0
+    return out
+
+
+def test_train_writes_metrics_checkpoints_and_figures(trained):
+    m = json.loads((trained / "metrics.json").read_text())
+    assert len(m["per_seed_final_validation_reward"]) == 2
+    assert m["final_validation_reward"] == pytest.approx(sum(m["per_seed_final_validation_reward"]) / 2)
+    assert m["curve"]["iteration"] == [20, 40]
+    assert len(m["curve"]["validation_reward"]) == 2 and len(m["curve"]["validation_reward"][0]) == 2
+    assert (trained / "learning_curve.png").stat().st_size > 1000
+    assert (trained / "trajectories.png").stat().st_size > 1000
+    assert sorted(p.name for p in (trained / "checkpoints").iterdir()) == ["ckpt_00000020.npz", "ckpt_00000040.npz"]
+
+
+def test_eval_prints_one_json_object_and_accepts_folder_or_file(trained, capsys):
+    code, out, _ = run_cli(["organism", "eval", str(trained), "--episodes", "50", "--seed", "3", "--json"], capsys)
+    assert code == 0
+    r = json.loads(out)
+    assert set(r) >= {"mean_reward", "per_seed", "stderr", "episodes"}
+    assert r["episodes"] == 50 and len(r["per_seed"]) == 2
+    assert r["mean_reward"] == pytest.approx(sum(r["per_seed"]) / 2)
+    assert 0 < r["stderr"] < 2
+    code, out2, _ = run_cli(["organism", "eval", str(trained / "checkpoints" / "ckpt_00000040.npz"),
+                             "--episodes", "50", "--seed", "3", "--json"], capsys)
+    assert json.loads(out2)["mean_reward"] == r["mean_reward"]  # same sample, same checkpoint
+    code, out3, _ = run_cli(["organism", "eval", str(trained), "--episodes", "50", "--seed", "4", "--json"], capsys)
+    assert json.loads(out3)["mean_reward"] != r["mean_reward"]  # a fresh sample
+
+
+def test_resume_continues_and_matches_an_uninterrupted_run(tmp_path, capsys):
+    a, b = tmp_path / "a", tmp_path / "b"
+    assert main(["organism", "train", *FAST, "--iterations", "40", "--out", str(a)]) == 0
+    assert main(["organism", "train", *FAST, "--iterations", "20", "--out", str(b)]) == 0
+    assert main(["organism", "train", *FAST, "--iterations", "40", "--out", str(b), "--resume"]) == 0
+    ma = json.loads((a / "metrics.json").read_text())
+    mb = json.loads((b / "metrics.json").read_text())
+    assert mb["curve"]["iteration"] == [20, 40]
+    np.testing.assert_allclose(mb["curve"]["validation_reward"], ma["curve"]["validation_reward"], rtol=1e-9)
+    # without --resume the finished run is refused, not overwritten
+    code, _, err = run_cli(["organism", "train", *FAST, "--iterations", "40", "--out", str(b)], capsys)
+    assert code == 2 and "already holds a run" in err
+    assert json.loads((b / "metrics.json").read_text()) == mb
+
+
+def test_bad_input_fails_clearly(tmp_path, capsys, trained):
+    # unknown memory type and non-positive batch: argparse names the value and the choices
+    for args, needle in [(["--memory", "rnn"], "invalid choice: 'rnn'"),
+                         (["--batch-size", "0"], "expected a positive integer, got 0")]:
+        with pytest.raises(SystemExit) as e:
+            main(["organism", "train", *args, "--out", str(tmp_path / "x")])
+        assert e.value.code == 2
+        assert needle in capsys.readouterr().err
+    # missing and corrupt checkpoints
+    code, _, err = run_cli(["organism", "eval", str(tmp_path / "nope.npz")], capsys)
+    assert code == 2 and "does not exist" in err
+    bad = tmp_path / "bad.npz"
+    bad.write_bytes(b"not a checkpoint")
+    code, _, err = run_cli(["organism", "eval", str(bad)], capsys)
+    assert code == 2 and "corrupt" in err
+    empty = tmp_path / "empty"
+    empty.mkdir()
+    code, _, err = run_cli(["organism", "eval", str(empty)], capsys)
+    assert code == 2 and "holds no checkpoint" in err
+
+
+@pytest.mark.skipif(os.geteuid() == 0, reason="root can write to read-only folders")
+def test_unwritable_output_folder(tmp_path, capsys):
+    ro = tmp_path / "ro"
+    ro.mkdir()
+    ro.chmod(0o500)
+    code, _, err = run_cli(["organism", "train", *FAST, "--iterations", "20", "--out", str(ro / "run")], capsys)
+    assert code == 2 and "not writable" in err
+
+
+def test_output_path_that_is_a_file_is_refused_and_kept(tmp_path, capsys):
+    f = tmp_path / "results.txt"
+    f.write_text("earlier results")
+    code, _, err = run_cli(["organism", "train", *FAST, "--iterations", "20", "--out", str(f / "run")], capsys)
+    assert code == 2 and "not writable" in err
+    assert f.read_text() == "earlier results"
+
+
+def test_help_lists_the_command_groups():
+    r = subprocess.run([sys.executable, "-m", "mbptt_mjx.cli", "--help"], capture_output=True, text=True)
+    assert r.returncode == 0
+    for g in ("organism", "bicycle", "maze"):
+        assert g in r.stdout

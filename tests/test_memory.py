@@ -1,0 +1,91 @@
+"""Memory cells against plain numpy references of their formulas."""
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from mbptt_mjx.envs.organism import AnalyticBody, OrganismEnv, OrganismTaskConfig
+from mbptt_mjx.memory import CELLS, LSTMCarry, make_cell, with_memory
+
+M = 5
+
+
+def sig(x):
+    return 1.0 / (1.0 + np.exp(-x))
+
+
+def np_update(name, h, c, u):
+    """Reference formulas (thesis appendix code semantics), u split into k blocks of M."""
+    b = [u[i * M : (i + 1) * M] for i in range(len(u) // M)]
+    if name == "identity":
+        return np.tanh(b[0]), None
+    if name == "mgu":
+        g = sig(b[1])
+        return np.tanh(b[0]) * g + h * (1 - g), None
+    if name == "gru":
+        z, r = sig(b[0]), sig(b[1])
+        return (1 - z) * h + z * np.tanh(b[2] * r), None
+    if name == "caru":
+        lam = sig(b[0]) * sig(b[1])
+        return (1 - lam) * h + lam * np.tanh(b[2]), None
+    if name == "lstm":
+        i, f, o = sig(b[0]), sig(b[1]), sig(b[2])
+        c2 = f * c + i * np.tanh(b[3])
+        return o * np.tanh(c2), c2
+    raise AssertionError(name)
+
+
+@pytest.mark.parametrize("name,k", [("identity", 1), ("mgu", 2), ("gru", 3), ("caru", 3), ("lstm", 4)])
+def test_cell_matches_numpy_reference(name, k):
+    cell = make_cell(name)
+    assert cell.k == k
+    rng = np.random.default_rng(0)
+    carry = cell.init(M)
+    h, c = np.zeros(M), np.zeros(M)
+    for _ in range(4):  # several steps, so the carried state matters
+        u = rng.normal(size=k * M) * 2
+        carry = cell.update(carry, jnp.asarray(u))
+        h, c = np_update(name, h, c, u)
+        np.testing.assert_allclose(np.asarray(cell.read(carry)), h, rtol=1e-12, atol=1e-12)
+        if name == "lstm":
+            assert isinstance(carry, LSTMCarry)
+            np.testing.assert_allclose(np.asarray(carry.c), c, rtol=1e-12, atol=1e-12)
+            assert not np.allclose(c, h)  # the cell state is carried, not just h
+
+
+def test_none_cell_has_no_outputs_and_unknown_name_is_refused():
+    assert make_cell("none").k == 0
+    with pytest.raises(ValueError, match="unknown memory type 'gruu'.*mgu"):
+        make_cell("gruu")
+    assert set(CELLS) == {"none", "identity", "mgu", "gru", "lstm", "caru"}
+
+
+@pytest.fixture(scope="module")
+def base_env():
+    return OrganismEnv(AnalyticBody(), OrganismTaskConfig(task="poe"))
+
+
+@pytest.mark.parametrize("name", ["mgu", "lstm"])
+def test_with_memory_sizes_reset_and_update_inside_step(base_env, name):
+    env = with_memory(base_env, name, M)
+    k = make_cell(name).k
+    assert env.obs_size == base_env.obs_size + M
+    assert env.action_size == base_env.action_size + k * M
+    s = env.reset(jax.random.key(0))
+    np.testing.assert_array_equal(np.asarray(s.obs[base_env.obs_size :]), np.zeros(M))  # reset: h = 0
+    u = jnp.linspace(-1, 1, k * M)
+    s2 = env.step(s, jnp.concatenate([jnp.array([0.3, -0.2]), u]))
+    h_ref, _ = np_update(name, np.zeros(M), np.zeros(M), np.asarray(u))
+    np.testing.assert_allclose(np.asarray(s2.obs[base_env.obs_size :]), h_ref, rtol=1e-12)
+    # the body moved as the inner env would have moved it, ignoring u
+    inner = base_env.step(base_env.reset(jax.random.key(0)), jnp.array([0.3, -0.2]))
+    np.testing.assert_allclose(np.asarray(s2.body), np.asarray(inner.body))
+    # a new episode starts with a zero memory again
+    s3 = env.reset(jax.random.key(1))
+    np.testing.assert_array_equal(np.asarray(env.cell.read(s3.memory)), np.zeros(M))
+
+
+def test_memory_none_wraps_to_the_plain_env(base_env):
+    env = with_memory(base_env, "none", 20)
+    assert env.obs_size == base_env.obs_size and env.action_size == base_env.action_size

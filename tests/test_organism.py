@@ -1,0 +1,141 @@
+"""The analytic organism, its task, the rollout core and the BPTT trainer."""
+
+import jax
+import jax.flatten_util
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from mbptt_mjx.bptt import Trainer, TrainConfig, rollout
+from mbptt_mjx.envs.organism import AnalyticBody, Food, OrganismEnv, OrganismTaskConfig, stand_still_return
+from mbptt_mjx.organism import OrganismConfig, make_env
+from mbptt_mjx.policy import ActorConfig, apply_actor, init_actor
+
+
+def test_kinematics_speed_bounded_and_direction_kept():
+    body = AnalyticBody()
+    a = jax.random.normal(jax.random.key(0), (2000, 2)) * jnp.logspace(-4, 2, 2000)[:, None]
+    v = jax.vmap(body.velocity)(a)
+    speed = jnp.linalg.norm(v, axis=1)
+    assert float(speed.max()) <= 0.2 + 1e-12
+    cos = jnp.sum(v * a, axis=1) / (speed * jnp.linalg.norm(a, axis=1))
+    assert float(cos.min()) > 1 - 1e-9  # same direction as the action
+    # speed = 0.2 tanh(|a|) for |a| >> 1e-6
+    big = jnp.linalg.norm(a, axis=1) > 1e-2
+    np.testing.assert_allclose(speed[big], 0.2 * jnp.tanh(jnp.linalg.norm(a[big], axis=1)), rtol=1e-4)
+    # the gradient of the speed is finite at a = 0
+    g = jax.grad(lambda x: jnp.sum(body.velocity(x)))(jnp.zeros(2))
+    assert np.all(np.isfinite(g))
+
+
+def test_poe_standing_still_averages_the_exact_value():
+    cfg = OrganismTaskConfig(task="poe")
+    env = OrganismEnv(AnalyticBody(), cfg)
+    n = 20_000
+    states = jax.vmap(env.reset)(jax.random.split(jax.random.key(7), n))
+    still = lambda params, obs: jnp.zeros(2)
+    _, traj = jax.vmap(lambda s: rollout(env, still, None, s, cfg.horizon))(states)
+    ret = np.asarray(traj.reward.sum(axis=1))
+    exact = stand_still_return(cfg)
+    assert exact == pytest.approx(10.733, abs=5e-4)
+    se = ret.std(ddof=1) / np.sqrt(n)
+    assert abs(ret.mean() - exact) < 4 * se, (ret.mean(), exact, se)
+    # and the fixed-food task has food at the origin with z = 0
+    fixed = OrganismEnv(AnalyticBody(), OrganismTaskConfig(task="fixed"))
+    s = fixed.reset(jax.random.key(0))
+    np.testing.assert_array_equal(np.asarray(s.task.xy), [0.0, 0.0])
+    assert fixed.obs_size == 2 and env.obs_size == 1
+
+
+def test_sensor_reads_the_density_at_the_body_and_reward_is_the_next_density():
+    env = OrganismEnv(AnalyticBody(), OrganismTaskConfig(task="poe"))
+    s = env.reset_to(jnp.array([0.0, 0.0]), Food(jnp.array([1.0, 2.0]), jnp.array(0.25)))
+    np.testing.assert_allclose(float(s.obs[0]), 0.25 + np.exp(-5 / 8), rtol=1e-12)
+    s2 = env.step(s, jnp.array([100.0, 0.0]))  # ~0.2 to the right
+    np.testing.assert_allclose(float(s2.reward), 0.25 + np.exp(-((1 - 0.2) ** 2 + 4) / 8), rtol=1e-9)
+    assert int(s2.t) == 1
+
+
+@pytest.fixture(scope="module")
+def mgu_setup():
+    cfg = OrganismConfig(memory="mgu", memory_nodes=4, actor=ActorConfig(hidden=(6,)))
+    env = make_env(cfg)
+    params = init_actor(jax.random.key(1), cfg.actor, env.obs_size, env.action_size)
+    policy = lambda p, o: apply_actor(cfg.actor, p, o)
+    return env, params, policy
+
+
+def test_scan_rollout_equals_python_loop_and_is_deterministic(mgu_setup):
+    env, params, policy = mgu_setup
+    s0 = env.reset(jax.random.key(3))
+    final, traj = rollout(env, policy, params, s0, 12, record=True)
+    s, rewards = s0, []
+    for _ in range(12):
+        s = env.step(s, policy(params, s.obs))
+        rewards.append(float(s.reward))
+    np.testing.assert_allclose(np.asarray(traj.reward), rewards, rtol=1e-12)
+    np.testing.assert_allclose(np.asarray(final.obs), np.asarray(s.obs), rtol=1e-12)
+    again = rollout(env, policy, params, env.reset(jax.random.key(3)), 12)[1]
+    np.testing.assert_array_equal(np.asarray(again.reward), np.asarray(traj.reward))
+    other = rollout(env, policy, params, env.reset(jax.random.key(4)), 12)[1]
+    assert not np.allclose(np.asarray(other.reward), np.asarray(traj.reward))
+
+
+def test_truncated_rollout_has_the_same_forward_pass(mgu_setup):
+    env, params, policy = mgu_setup
+    s0 = env.reset(jax.random.key(5))
+    full = rollout(env, policy, params, s0, 12)[1]
+    cut = rollout(env, policy, params, s0, 12, truncate=4)[1]
+    np.testing.assert_allclose(np.asarray(cut.reward), np.asarray(full.reward), rtol=1e-12)
+    with pytest.raises(ValueError, match="multiple of the truncation window"):
+        rollout(env, policy, params, s0, 12, truncate=5)
+
+
+def test_bptt_gradient_matches_central_finite_differences(mgu_setup):
+    env, params, policy = mgu_setup
+    states = jax.vmap(env.reset)(jax.random.split(jax.random.key(9), 8))
+
+    def mean_return(p):
+        return jnp.mean(jax.vmap(lambda s: rollout(env, policy, p, s, 15)[1].reward.sum())(states))
+
+    assert mean_return(params).dtype == jnp.float64
+    g = jax.grad(mean_return)(params)
+    flat, unravel = jax.flatten_util.ravel_pytree(params)
+    gflat = jax.flatten_util.ravel_pytree(g)[0]
+    rng = np.random.default_rng(0)
+    f = jax.jit(lambda x: mean_return(unravel(x)))
+    for i in rng.choice(flat.size, 12, replace=False):
+        e = jnp.zeros_like(flat).at[i].set(1e-6)
+        fd = (f(flat + e) - f(flat - e)) / 2e-6
+        np.testing.assert_allclose(float(gflat[i]), float(fd), rtol=1e-5, atol=1e-8)
+    # and along a random direction (all parameters at once)
+    d = jnp.asarray(rng.normal(size=flat.size))
+    fd = (f(flat + 1e-6 * d) - f(flat - 1e-6 * d)) / 2e-6
+    np.testing.assert_allclose(float(gflat @ d), float(fd), rtol=1e-6)
+
+
+def test_short_training_raises_validation_reward():
+    cfg = OrganismConfig(task=OrganismTaskConfig(task="fixed"), memory="none", memory_nodes=0)
+    tc = TrainConfig(iterations=300, batch_size=32, lr=1e-2, eval_every=150, val_episodes=500)
+    trainer = Trainer(make_env(cfg), cfg.actor, tc)
+    before = trainer.validate(trainer.init([0, 1]).params)[0]
+    ts, hist = trainer.fit([0, 1], progress=False)
+    after = np.asarray(hist.validation_reward[-1])
+    assert np.all(after > before + 5.0), (before, after)
+    assert np.all(after > 20.0)
+    # same seed, same result
+    ts2, hist2 = trainer.fit([0, 1], progress=False)
+    np.testing.assert_array_equal(np.asarray(hist2.validation_reward), np.asarray(hist.validation_reward))
+
+
+def test_bad_configs_are_refused():
+    with pytest.raises(ValueError, match="batch-size must be a positive integer, got 0"):
+        TrainConfig(batch_size=0)
+    with pytest.raises(ValueError, match="unknown task 'maze'"):
+        OrganismTaskConfig(task="maze")
+    with pytest.raises(ValueError, match="unknown body 'robot'"):
+        OrganismConfig(body="robot")
+    with pytest.raises(ValueError, match="unknown memory type 'rnn'"):
+        OrganismConfig(memory="rnn")
+    with pytest.raises(ValueError, match="lr must be a positive number"):
+        TrainConfig(lr=-1.0)
