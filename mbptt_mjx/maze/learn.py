@@ -102,44 +102,45 @@ def train_tabular(
     trans = transitions(maze)
     W = maze.width
     n_cells = maze.height * W
+    moves = [trans[4 * c : 4 * c + 4] for c in range(n_cells)]  # moves[cell][a] -> next cell
     start = maze.start[0] * W + maze.start[1]
     exits = [y * W + x for y, x in maze.exits]
     n_exits = len(exits)
     per_cell = 16 if memory else 1
     shape = (maze.height, maze.width, 2, 2, 2, 2, 4) if memory else (maze.height, maze.width, 4)
+    # one 4-list of action values per state: no slicing in the inner loop
     if q_init is None:
-        Q = [0.0] * (n_cells * per_cell * 4)
+        Q = [[0.0] * 4 for _ in range(n_cells * per_cell)]
     else:
-        Q = np.asarray(q_init, dtype=np.float64).reshape(shape).ravel().tolist()
+        Q = np.asarray(q_init, dtype=np.float64).reshape(n_cells * per_cell, 4).tolist()
+    R = REWARD
     for ep in range(episodes):
         goal = exits[ep % n_exits]
         C = [0] * n_cells
         cell = start
-        b = cell * per_cell * 4  # base index of Q[s, :]
+        q = Q[cell * per_cell]  # Q[s, :] of the current state
         for _ in range(max_steps):
             if rand() < eps:
                 a = int(rand() * 4)
             else:
-                q = Q[b : b + 4]
                 m = max(q)
                 if q.count(m) == 1:
                     a = q.index(m)
                 else:
                     ties = [i for i in range(4) if q[i] == m]
                     a = ties[int(rand() * len(ties))]
-            nxt = trans[cell * 4 + a]
+            nxt = moves[cell][a]
             if memory:
-                code = C[cell] | _BIT[a]
-                C[cell] = code  # eq. 3.5
-                b2 = (nxt * 16 + C[nxt]) * 4
+                C[cell] |= _BIT[a]  # eq. 3.5
+                q2 = Q[nxt * 16 + C[nxt]]
             else:
-                b2 = nxt * 4
+                q2 = Q[nxt]
             if nxt == goal:
-                Q[b + a] += lr * (REWARD - Q[b + a])
+                q[a] += lr * (R - q[a])
                 break
-            Q[b + a] += lr * (REWARD + gamma * max(Q[b2 : b2 + 4]) - Q[b + a])
+            q[a] += lr * (R + gamma * max(q2) - q[a])
             cell = nxt
-            b = b2
+            q = q2
     return np.array(Q, dtype=np.float64).reshape(shape)
 
 
@@ -157,27 +158,29 @@ def train_wall_follower(
     trans = transitions(maze)
     wcode = wall_codes(maze)
     W = maze.width
+    moves = [trans[4 * c : 4 * c + 4] for c in range(maze.height * W)]
     start = maze.start[0] * W + maze.start[1]
     exits = [y * W + x for y, x in maze.exits]
     n_exits = len(exits)
-    Q = [0.0] * (16 * 4 * 4)
+    Q = [[0.0] * 4 for _ in range(16 * 4)]  # Q[wall code * 4 + previous action][a]
+    R = REWARD
     for ep in range(episodes):
         goal = exits[ep % n_exits]
         cell = start
-        b = (wcode[cell] * 4 + 0) * 4  # previous action starts as North
+        q = Q[wcode[cell] * 4 + 0]  # previous action starts as North
         for _ in range(max_steps):
             if rand() < eps:
                 a = int(rand() * 4)
             else:
-                a = _pick(Q[b : b + 4], rand)
-            nxt = trans[cell * 4 + a]
-            b2 = (wcode[nxt] * 4 + a) * 4  # previous action := a, even after a bump
+                a = _pick(q, rand)
+            nxt = moves[cell][a]
+            q2 = Q[wcode[nxt] * 4 + a]  # previous action := a, even after a bump
             if nxt == goal:
-                Q[b + a] += lr * (REWARD - Q[b + a])
+                q[a] += lr * (R - q[a])
                 break
-            Q[b + a] += lr * (REWARD + gamma * max(Q[b2 : b2 + 4]) - Q[b + a])
+            q[a] += lr * (R + gamma * max(q2) - q[a])
             cell = nxt
-            b = b2
+            q = q2
     return np.array(Q, dtype=np.float64).reshape(2, 2, 2, 2, 4, 4)
 
 
