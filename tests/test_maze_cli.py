@@ -1,0 +1,84 @@
+"""`mbptt maze ...`: output formats and user errors."""
+
+from __future__ import annotations
+
+import json
+
+import pytest
+
+from mbptt_mjx.cli import main
+
+
+def test_optimal_json(capsys):
+    assert main(["maze", "optimal", "--json"]) == 0
+    out = capsys.readouterr().out
+    assert json.loads(out) == {
+        "small_corridor": 4,
+        "long_corridor": 30,
+        "t_shaped": 16,
+        "cross": 32,
+        "complex_looped": 214,
+    }
+
+
+def test_table_json_is_one_object_on_stdout(capsys):
+    rc = main(
+        ["maze", "table", "--trials", "2", "--episodes", "300", "--mazes", "small_corridor,cross",
+         "--algos", "q-memory,wall-follower", "--wall-iterations", "20", "--json", "--processes", "1"]
+    )
+    assert rc == 0
+    captured = capsys.readouterr()
+    data = json.loads(captured.out)
+    assert list(data) == ["small_corridor", "cross"]
+    for per_algo in data.values():
+        assert list(per_algo) == ["q-memory", "wall-follower"]
+        for r in per_algo.values():
+            assert set(r) == {"mean", "stderr", "trials"} and r["trials"] == 2
+            assert r["mean"] >= 4 and r["stderr"] >= 0
+
+
+def test_table_markdown_beside_thesis(capsys):
+    rc = main(["maze", "table", "--trials", "1", "--episodes", "2000", "--mazes", "small_corridor",
+               "--algos", "q-memory,q", "--no-progress", "--processes", "1"])
+    assert rc == 0
+    out = capsys.readouterr().out
+    assert "| small_corridor | 4 | 4 | 4.0 ± 0.0 | 4.0 ± 0.0 | 501.0 ± 0.0 | 501.0 ± 0.0 |" in out
+
+
+def test_show_text_and_png(capsys, tmp_path):
+    assert main(["maze", "show", "--maze", "cross", "--algo", "q-memory", "--episodes", "5000"]) == 0
+    out = capsys.readouterr().out
+    assert "#4*S*2#" in out and "accumulated steps 32" in out
+    png = tmp_path / "route.png"
+    assert main(["maze", "show", "--maze", "t_shaped", "--algo", "q-memory", "--episodes", "3000", "--out", str(png)]) == 0
+    assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+@pytest.mark.parametrize(
+    "argv, message",
+    [
+        (["maze", "table", "--mazes", "nope"], "unknown maze 'nope'"),
+        (["maze", "table", "--algos", "q,dqn"], "unknown algorithm 'dqn'"),
+        (["maze", "table", "--trials", "0"], "--trials must be a positive integer, got 0"),
+        (["maze", "show", "--maze", "cross", "--algo", "ppo"], "unknown algorithm 'ppo'"),
+        (["maze", "show", "--maze", "cross", "--algo", "q", "--out", "x.jpg2"], "must end in .png"),
+    ],
+)
+def test_user_errors_exit_2_with_one_line(capsys, argv, message):
+    assert main(argv) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and message in err[0]
+
+
+def test_bad_maze_file_is_a_user_error(capsys, tmp_path):
+    f = tmp_path / "bad.txt"
+    f.write_text("#####\n#S.E#\n####\n")
+    assert main(["maze", "optimal", "--mazes", str(f)]) == 2
+    assert "ragged row" in capsys.readouterr().err
+
+
+def test_maze_file_accepted(capsys, tmp_path):
+    f = tmp_path / "mine.txt"
+    f.write_text("#######\n#E.S.E#\n#######\n")
+    assert main(["maze", "optimal", "--json", "--mazes", str(f)]) == 0
+    assert json.loads(capsys.readouterr().out) == {"mine": 2 + 6}
