@@ -56,7 +56,11 @@ def _positive(name: str, value: int) -> None:
 def _config(args) -> QConfig:
     if not 0.0 < args.lr <= 1.0:
         raise _error(f"--lr must be in (0, 1], got {args.lr}")
-    return QConfig(lr=args.lr)
+    if not 0.0 < args.gamma <= 1.0:
+        raise _error(f"--gamma must be in (0, 1], got {args.gamma}")
+    if not 0.0 <= args.epsilon <= 1.0:
+        raise _error(f"--epsilon must be in [0, 1], got {args.epsilon}")
+    return QConfig(lr=args.lr, gamma=args.gamma, epsilon=args.epsilon)
 
 
 def cmd_optimal(args) -> int:
@@ -175,6 +179,10 @@ def register(subparsers) -> None:
         )
         q.add_argument("--seed", type=int, default=0, help="base random seed (default 0)")
         q.add_argument("--lr", type=float, default=QConfig.lr, help=f"learning rate (default {QConfig.lr})")
+        q.add_argument("--gamma", type=float, default=QConfig.gamma, help=f"discount factor (default {QConfig.gamma})")
+        q.add_argument(
+            "--epsilon", type=float, default=QConfig.epsilon, help=f"exploration probability (default {QConfig.epsilon})"
+        )
 
     t = sub.add_parser(
         "table",
