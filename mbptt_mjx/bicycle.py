@@ -350,5 +350,5 @@ def default_train_config(exp: BicycleConfig | None = None):
     give rare, huge gradients once a ride falls), validation on 100 fixed rides."""
     from mbptt_mjx.bptt import TrainConfig
 
-    return TrainConfig(iterations=1000, batch_size=100, lr=1e-3, grad_clip=1.0, eval_every=50,
+    return TrainConfig(iterations=1000, batch_size=100, lr=1e-2, grad_clip=1.0, eval_every=50,
                        val_episodes=100, val_seed=20231)

@@ -1,0 +1,213 @@
+"""The bicycle task: rewards, penalties, observations, termination, and
+finite-difference gradients through a 100-step ride (float64, tests/conftest.py)."""
+
+import dataclasses
+import math
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+import pytest
+
+from mbptt_mjx import bicycle as B
+from mbptt_mjx.bptt import rollout
+from mbptt_mjx.envs import bicycle as phys
+from mbptt_mjx.policy import ActorConfig, apply_actor, init_actor
+
+P = phys.BicycleParams()
+
+
+def make(**task):
+    cfg = B.BicycleConfig(task=B.BicycleTaskConfig(**task))
+    return cfg, B.make_env(cfg)
+
+
+def test_fbbf_against_hand_values():
+    w = math.pi / 15
+    assert float(B.fbbf(0.9 * w / 2, w)) == 0.0  # inside the flat bottom
+    assert float(B.fbbf(w, w)) == pytest.approx(1.0)  # (w / (w/2) - 1)^8 = 1
+    assert float(B.fbbf(0.3, w)) == pytest.approx((0.3 / (math.pi / 30) - 1) ** 8)
+    assert float(B.fbbf(0.3, w)) == pytest.approx(146.2304, rel=1e-5)
+    wt = 0.9 * 1.3963
+    assert float(B.fbbf(1.3963, wt)) == pytest.approx((1 / 0.45 - 1) ** 8)  # 4.9658
+    assert float(B.fbbf(math.pi, math.pi / 2)) == pytest.approx(3.0**8)
+
+
+def test_penalty_switches():
+    cfg = B.BicycleTaskConfig(penalties=("theta", "omega", "psi"))
+    th, om, ps = 1.3963, 0.3, math.pi
+    each = [float(B.fbbf(th, cfg.theta_width)), float(B.fbbf(om, cfg.omega_width)), float(B.fbbf(ps, math.pi / 2))]
+    assert float(B.penalty_terms(cfg, th, om, ps)) == pytest.approx(sum(each))
+    for i, name in enumerate(B.PENALTIES):
+        rest = tuple(p for p in B.PENALTIES if p != name)
+        got = float(B.penalty_terms(dataclasses.replace(cfg, penalties=rest), th, om, ps))
+        assert got == pytest.approx(sum(each) - each[i])
+    assert float(B.penalty_terms(dataclasses.replace(cfg, penalties=()), th, om, ps)) == 0.0
+
+
+def test_progress_reward_hand_value():
+    r = B.progress_reward(jnp.array([0.0, 0.0]), jnp.array([0.0, 1.0]), jnp.array([3.0, 4.0]))
+    assert float(r) == pytest.approx(1 / math.sqrt(2))
+
+
+@pytest.mark.parametrize("tanh", [True, False])
+def test_step_reward_is_progress_minus_wrapped_penalties(tanh):
+    cfg, env = make(tanh=tanh, penalties=("theta", "omega", "psi"))
+    bike = phys.initial_state(P, omega=0.25, theta=0.9)
+    goal = jnp.array([20.0, 20.0])
+    s0 = env.reset_to(bike, goal)
+    s1 = env.step(s0, jnp.array([0.5, -0.5]))
+    nb = phys.step(P, bike, 1.0, -0.01, clip_omega=True)
+    pen = (B.fbbf(abs(float(nb.theta)), cfg.task.theta_width) + B.fbbf(abs(float(nb.omega)), math.pi / 15)
+           + B.fbbf(abs(float(phys.goal_angle(nb, goal))), math.pi / 2))
+    prog = float(B.progress_reward(bike.front, nb.front, goal))
+    want = (-math.tanh(float(pen)) if tanh else -float(pen)) + prog
+    assert float(pen) > 1.0  # the penalties are really on
+    assert float(s1.reward) == pytest.approx(want, rel=1e-12)
+    assert float(s1.task.tanh_return) == pytest.approx(-math.tanh(float(pen)) + prog, rel=1e-12)
+
+
+def test_forward_reward_and_observations():
+    _, env = make(reward="forward")
+    bike = phys.initial_state(P, omega=0.05, theta=0.2)._replace(omega_dot=jnp.asarray(0.3))
+    s0 = env.reset_to(bike, jnp.array([30.0, 0.0]))
+    np.testing.assert_allclose(np.asarray(s0.obs), [math.tanh(0.5), math.tanh(0.3), math.tanh(0.2 / (math.pi / 4)),
+                                                     0.0, 0.0, 1.0])  # forward: sin psi, cos psi with psi = 0
+    s1 = env.step(s0, jnp.zeros(2))
+    assert float(s1.reward) == pytest.approx(float(env.body.bike(s1.body).yf - bike.yf))
+    _, genv = make(reward="goal")
+    g0 = genv.reset_to(bike, jnp.array([30.0, float(P.l)]))  # goal to the right: psi_g = pi/2
+    np.testing.assert_allclose(np.asarray(g0.obs[4:]), [1.0, 0.0], atol=1e-12)
+
+
+def test_actions_are_scaled_and_clipped():
+    _, env = make()
+    T, d = env.actions(jnp.array([0.5, -2.0]))
+    assert float(T) == pytest.approx(1.0) and float(d) == pytest.approx(-0.02)
+
+
+def test_reset_places_goals_at_distance_and_angle():
+    _, env = make(goal_distance=30.0, goal_angle=45.0, randomise_start=True)
+    states = jax.jit(jax.vmap(env.reset))(jax.random.split(jax.random.key(0), 500))
+    bikes = env.body.bike(states.body)
+    np.testing.assert_allclose(np.asarray(states.task.start_distance), 30.0)
+    ang = np.asarray(jax.vmap(phys.goal_angle)(bikes, states.task.goal))
+    assert np.all(np.abs(ang) <= math.radians(45) + 1e-9) and np.max(np.abs(ang)) > math.radians(40)
+    xb = np.asarray(bikes.xb)
+    assert xb.min() < -50 and xb.max() > 50 and np.std(np.asarray(bikes.omega)) == pytest.approx(math.radians(1), rel=0.15)
+    np.testing.assert_allclose(np.hypot(bikes.xf - bikes.xb, bikes.yf - bikes.yb), P.l)
+
+
+def test_early_termination_freezes_the_episode():
+    _, env = make(terminate=True)
+    s = env.reset_to(phys.initial_state(P, omega=0.4), jnp.array([0.0, 30.0]))
+    s1 = env.step(s, jnp.zeros(2))
+    assert bool(s1.done) and int(s1.t) == 1  # |omega| >= pi/9 after one step
+    s2 = env.step(s1, jnp.ones(2))
+    assert float(s2.reward) == 0.0 and int(s2.t) == 1
+    assert float(s2.body.xf) == float(s1.body.xf) and float(s2.task.tanh_return) == float(s1.task.tanh_return)
+    assert not bool(s2.task.balanced)
+
+
+def test_lean_noise_changes_the_ride_but_is_reproducible():
+    _, env = make(lean_noise=0.02)
+    _, quiet = make()
+    key = jax.random.key(3)
+    a = env.step(env.reset(key), jnp.zeros(2))
+    b = env.step(env.reset(key), jnp.zeros(2))
+    c = quiet.step(quiet.reset(key), jnp.zeros(2))
+    assert float(a.body.omega_ddot) == float(b.body.omega_ddot) != float(c.body.omega_ddot)
+
+
+def test_config_round_trips_and_rejects_bad_values():
+    cfg = B.BicycleConfig(task=B.BicycleTaskConfig(penalties=("psi",), tanh=False, goal_angle=30.0))
+    assert B.BicycleConfig.from_json(cfg.to_json()) == cfg
+    with pytest.raises(ValueError, match="unknown model 'bogus'"):
+        B.BicycleConfig(model="bogus")
+    with pytest.raises(ValueError, match="unknown penalty 'speed'"):
+        B.BicycleTaskConfig(penalties=("speed",))
+    with pytest.raises(ValueError, match="steps must be a positive integer"):
+        B.BicycleTaskConfig(horizon=0)
+    with pytest.raises(B.ModelNotAvailable, match="model 'mjx' is not available yet"):
+        B.make_body("mjx")
+
+
+# ---- gradients -------------------------------------------------------------
+ACTOR = ActorConfig(hidden=(8, 8), output_activation="tanh", shortcuts=True, init_std=0.3)
+
+
+def ride_return(env, horizon=100):
+    start = env.reset_to(phys.initial_state(P, omega=0.003), jnp.array([12.0, 25.0]))
+
+    def ret(params):
+        _, traj = rollout(env, lambda p, o: apply_actor(ACTOR, p, o), params, start, horizon)
+        return jnp.sum(traj.reward)
+
+    return ret
+
+
+def _fd_check(f, params, n_checks=6, eps=1e-6, seed=0):
+    flat, unravel = jax.flatten_util.ravel_pytree(params)
+    g = jax.grad(lambda x: f(unravel(x)))(flat)
+    assert bool(jnp.all(jnp.isfinite(g)))
+    rng = np.random.default_rng(seed)
+    idx = rng.choice(flat.size, n_checks, replace=False)
+    for i in idx:
+        e = jnp.zeros_like(flat).at[i].set(eps)
+        fd = (f(unravel(flat + e)) - f(unravel(flat - e))) / (2 * eps)
+        assert float(g[i]) == pytest.approx(float(fd), rel=1e-4, abs=1e-6), f"parameter {i}"
+    # and one random direction
+    d = jnp.asarray(rng.normal(size=flat.size))
+    fd = (f(unravel(flat + eps * d)) - f(unravel(flat - eps * d))) / (2 * eps)
+    assert float(g @ d) == pytest.approx(float(fd), rel=1e-4)
+
+
+@pytest.fixture(scope="module")
+def actor_params():
+    return init_actor(jax.random.key(1), ACTOR, 6, 2)
+
+
+def test_fd_gradient_of_a_100_step_return(actor_params):
+    assert jnp.result_type(float) == jnp.float64
+    _, env = make(chord="smooth", penalties=("theta", "omega", "psi"))
+    f = jax.jit(ride_return(env))
+    assert float(f(actor_params)) != 0.0
+    _fd_check(f, actor_params)
+
+
+def test_fd_gradient_of_a_balance_loss_with_the_original_chords(actor_params):
+    _, env = make()  # the code's chord signs; positions may jump, balance does not depend on them
+    start = env.reset_to(phys.initial_state(P, omega=0.003), jnp.array([12.0, 25.0]))
+
+    def loss(params):
+        _, traj = rollout(env, lambda p, o: apply_actor(ACTOR, p, o), params, start, 100, record=True)
+        b = traj.state.body
+        return jnp.sum(b.omega**2 + 0.1 * b.theta**2)
+
+    f = jax.jit(loss)
+    _fd_check(f, actor_params, seed=1)
+
+
+def test_gradient_is_finite_from_the_exact_upright_start():
+    _, env = make()
+    start = env.reset(jax.random.key(0))  # theta = omega = 0 exactly
+    params = init_actor(jax.random.key(0), B.THESIS_ACTOR, 6, 2)
+
+    def ret(p):
+        _, traj = rollout(env, lambda q, o: apply_actor(B.THESIS_ACTOR, q, o), p, start, 50)
+        return jnp.sum(traj.reward)
+
+    g = jax.grad(ret)(params)
+    leaves = jax.tree_util.tree_leaves(g)
+    assert all(bool(jnp.all(jnp.isfinite(x))) for x in leaves)
+    assert any(float(jnp.max(jnp.abs(x))) > 0 for x in leaves)
+
+
+def test_evaluate_metrics_of_a_do_nothing_rider():
+    _, env = make(goal_angle=0.0, goal_distance=5.0)
+    zero = lambda p, o: jnp.zeros(2)  # noqa: E731
+    out = jax.jit(lambda k: B.evaluate(env, zero, None, k, steps=200))(jax.random.split(jax.random.key(0), 3))
+    # the upright bike with no control and no noise rides straight at the goal 5 m ahead: reached, balanced
+    assert bool(np.all(out["balanced"])) and bool(np.all(out["reached"]))
+    ridden = P.v * 200 * P.dt
+    np.testing.assert_allclose(np.asarray(out["progress_ratio"]), min(1.0, (5.0 - abs(5.0 - ridden)) / ridden), rtol=1e-6)
