@@ -13,6 +13,7 @@ timing is the best of a few repeats, each ending in `block_until_ready`.
 
 from __future__ import annotations
 
+import dataclasses
 import time
 from typing import Any, Callable, Sequence
 
@@ -40,7 +41,7 @@ def _seconds(fn: Callable[[], Any], min_time: float, max_repeats: int) -> float:
 def bench_one(body: str, batch: int, device_name: str, *, cfg: OrganismConfig | None = None,
               min_time: float = 1.0, max_repeats: int = 10, seed: int = 0) -> dict:
     """One benchmark row (see module docstring)."""
-    cfg = cfg or OrganismConfig(body=body)
+    cfg = dataclasses.replace(cfg or OrganismConfig(), body=body)  # cfg's task/memory, this body
     env = make_env(cfg)
     horizon = cfg.task.horizon
     k_params, k_states = jax.random.split(jax.random.key(seed))

@@ -57,13 +57,49 @@ def _numeric(m: mujoco.MjModel, name: str) -> float:
     return float(m.numeric(name).data[0])
 
 
+def _index(adr: list[int], size: int) -> jax.Array | None:
+    """Index array for addresses `adr` into a vector of `size`; None when they are all of it, in order."""
+    return None if adr == list(range(size)) else jnp.asarray(adr)
+
+
+def _put(full: jax.Array, idx: jax.Array | None, value: jax.Array) -> jax.Array:
+    return value.astype(full.dtype) if idx is None else full.at[idx].set(value)
+
+
+def _position_dependence(m: mujoco.MjModel) -> str:
+    """Why the dynamics of `m` would depend on qpos ('' if they do not).
+
+    Slide joints only (constant mass matrix), no springs, limits, equality
+    constraints, tendons, contacts, or actuators whose force depends on the
+    joint position. Gravity is a constant force on slide joints, so it may stay.
+    """
+    if any(t != mujoco.mjtJoint.mjJNT_SLIDE for t in m.jnt_type):
+        return "the model has joints that are not slide joints"
+    if (m.jnt_stiffness != 0).any():
+        return "a joint has stiffness"
+    if m.jnt_limited.any():
+        return "a joint has limits"
+    if m.neq or m.ntendon:
+        return "the model has equality constraints or tendons"
+    contacts = not m.opt.disableflags & mujoco.mjtDisableBit.mjDSBL_CONTACT
+    if contacts and ((m.geom_contype != 0) | (m.geom_conaffinity != 0)).any():
+        return "some geoms can collide"
+    if (m.actuator_trntype != mujoco.mjtTrn.mjTRN_JOINT).any():
+        return "an actuator does not act on a joint"
+    if (m.actuator_biasprm[:, 1] != 0).any() or (m.actuator_gainprm[:, 1] != 0).any():
+        return "an actuator force depends on the joint position"
+    return ""
+
+
 class MJXBody:
     """Point-mass organism body on MJX (see module docstring); the OrganismEnv body protocol.
 
     Every keyword left as None takes the XML's value. `kv`: servo gain (N s/m);
     `mass` (kg); `substeps`: `mjx.step` calls per control step; `integrator`:
     "implicitfast" (default), "euler" or "rk4"; `checkpoint`: rematerialise each
-    substep in the backward pass (less memory, more compute).
+    substep in the backward pass (less memory, more compute);
+    `translation_invariant`: step from the origin and add the displacement
+    (exact for this model, see `physics_step`; 3x cheaper gradients).
     """
 
     name = "mjx"
@@ -78,6 +114,7 @@ class MJXBody:
         integrator: str | None = None,
         max_speed: float | None = None,
         checkpoint: bool = False,
+        translation_invariant: bool = True,
         model_path: str | Path = MODEL_PATH,
     ):
         m = mujoco.MjModel.from_xml_path(str(model_path))
@@ -115,9 +152,13 @@ class MJXBody:
         self.mj_model = m  # CPU model, for rendering and checks
         self.model = mjx.put_model(m, impl="jax")
         self._data0 = mjx.make_data(self.model)  # template; its derived fields are recomputed each step
-        self._qpos_idx = jnp.asarray(self.qpos_adr)
-        self._dof_idx = jnp.asarray(self.dof_adr)
-        self._act_idx = jnp.asarray(self.act_ids)
+        self._qpos_idx = _index(self.qpos_adr, m.nq)
+        self._dof_idx = _index(self.dof_adr, m.nv)
+        self._act_idx = _index(self.act_ids, m.nu)
+        reason = _position_dependence(m)
+        if translation_invariant and reason:
+            raise ValueError(f"translation_invariant needs dynamics that ignore qpos, but {reason}")
+        self.translation_invariant = translation_invariant
 
     @classmethod
     def soft(cls, **kwargs) -> "MJXBody":
@@ -140,14 +181,23 @@ class MJXBody:
         return self.max_speed * jnp.tanh(n) * action / (n + 1e-6)
 
     def physics_step(self, state: MJXState, ctrl: jax.Array) -> MJXState:
-        """One `mjx.step` from (qpos, qvel) under actuator controls `ctrl` (vx, vy)."""
-        d = self._data0.replace(
-            qpos=self._data0.qpos.at[self._qpos_idx].set(state.qpos),
-            qvel=self._data0.qvel.at[self._dof_idx].set(state.qvel),
-            ctrl=self._data0.ctrl.at[self._act_idx].set(ctrl),
-        )
+        """One `mjx.step` from (qpos, qvel) under actuator controls `ctrl` (vx, vy).
+
+        Translation-invariant mode: the step runs from the origin and its
+        displacement is added to `state.qpos`. For this model (slide joints
+        only, no position-dependent force; checked in `__init__`) that is the
+        same step, and d(qpos')/d(qpos) = I exactly, so the backward pass skips
+        the kinematics, which do not influence the forces anyway. The velocity
+        and control derivatives still flow through `mjx.step`.
+        """
+        d0 = self._data0
+        qpos0 = jnp.zeros_like(state.qpos) if self.translation_invariant else state.qpos
+        d = d0.replace(qpos=_put(d0.qpos, self._qpos_idx, qpos0), qvel=_put(d0.qvel, self._dof_idx, state.qvel),
+                       ctrl=_put(d0.ctrl, self._act_idx, ctrl))
         d = mjx.step(self.model, d)
-        return MJXState(d.qpos[self._qpos_idx], d.qvel[self._dof_idx])
+        qpos = d.qpos if self._qpos_idx is None else d.qpos[self._qpos_idx]
+        qvel = d.qvel if self._dof_idx is None else d.qvel[self._dof_idx]
+        return MJXState(state.qpos + qpos if self.translation_invariant else qpos, qvel)
 
     def step(self, state: MJXState, action: jax.Array) -> MJXState:
         ctrl = self.command(action)

@@ -1,0 +1,178 @@
+"""The MJX organism body: model invariants, agreement with the thesis's kinematics,
+finite-difference gradients through `mjx.step`, and a short training run.
+
+Runs in float64 (tests/conftest.py). Compilation dominates the run time, so
+the bodies and compiled rollouts are module-scoped and horizons are short.
+"""
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+import pytest
+from mujoco import mjx
+
+from mbptt_mjx.bptt import TrainConfig, Trainer, episode_return, rollout
+from mbptt_mjx.envs.organism import AnalyticBody, OrganismEnv, OrganismTaskConfig
+from mbptt_mjx.envs.organism_mjx import MODEL_PATH, MJXBody
+from mbptt_mjx.organism import OrganismConfig, make_body, make_env
+from mbptt_mjx.policy import ActorConfig, apply_actor, init_actor
+
+# Stiff servo: the velocity lags the command by the time constant m/kv = 0.01 s,
+# so positions trail the analytic ones by at most (m/kv) * |dv| <= 0.01 * 0.4 m.
+STIFF_TOL = 5e-3
+HORIZON = 30
+
+
+@pytest.fixture(scope="module")
+def stiff():
+    return MJXBody()
+
+
+@pytest.fixture(scope="module")
+def actions():
+    # Large, sign-changing actions: full speed, frequent reversals (worst case for the lag).
+    return 3.0 * jax.random.normal(jax.random.key(1), (4, HORIZON, 2))
+
+
+def _positions(body, p0, actions):
+    """(B, T, 2) positions after each control step under open-loop actions."""
+
+    def one(p, acts):
+        def f(s, a):
+            s = body.step(s, a)
+            return s, body.position(s)
+
+        return jax.lax.scan(f, body.init(p), acts)[1]
+
+    return jax.jit(jax.vmap(one))(p0, actions)
+
+
+def test_model_is_named_contact_free_and_uses_jax_impl(stiff):
+    m = mujoco.MjModel.from_xml_path(str(MODEL_PATH))
+    assert [m.joint(i).name for i in range(m.njnt)] == ["x", "y"]
+    assert [m.actuator(i).name for i in range(m.nu)] == ["vx", "vy"]
+    assert all(m.geom(i).name for i in range(m.ngeom))
+    assert {"food", "trail0", "floor"} <= {m.geom(i).name for i in range(m.ngeom)}
+    assert not m.geom_contype.any() and not m.geom_conaffinity.any()
+    assert m.actuator_ctrllimited.all()
+    assert m.opt.integrator == mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    assert m.opt.timestep * m.numeric("substeps").data[0] == pytest.approx(m.numeric("control_period").data[0])
+    assert stiff.model.impl == mjx.Impl.JAX
+    d = mjx.step(stiff.model, mjx.make_data(stiff.model))
+    assert d._impl.efc_J.shape[0] == 0  # no constraint rows: the solver is skipped
+    assert int(d._impl.ncon) == 0
+
+
+def test_make_body_builds_the_default_stiff_body():
+    b = make_body("mjx")
+    assert isinstance(b, MJXBody) and b.name == "mjx" and b.action_size == 2
+    assert b.time_constant == pytest.approx(0.01)
+    env = make_env(OrganismConfig(body="mjx"))
+    s = env.reset(jax.random.key(0))
+    assert np.all(np.isfinite(np.asarray(s.obs)))
+
+
+def test_stiff_rollout_follows_analytic_kinematics(stiff, actions):
+    p0 = jax.random.uniform(jax.random.key(2), (4, 2), minval=-4, maxval=4)
+    p_mjx = _positions(stiff, p0, actions)
+    p_ana = _positions(AnalyticBody(), p0, actions)
+    err = float(jnp.max(jnp.abs(p_mjx - p_ana)))
+    assert err < STIFF_TOL
+    assert float(jnp.max(jnp.abs(p_ana[:, -1] - p0))) > 1.0  # it did move (not a vacuous match)
+    # A soft servo (time constant 0.5 s) lags and overshoots: clearly different.
+    p_soft = _positions(MJXBody.soft(), p0, actions)
+    assert float(jnp.max(jnp.abs(p_soft - p_ana))) > 10 * STIFF_TOL
+
+
+def test_soft_servo_reaches_commanded_speed_only_asymptotically():
+    soft = MJXBody.soft()
+    a = jnp.tile(jnp.array([[10.0, 0.0]]), (8, 1))  # full speed along x
+    p = _positions(soft, jnp.zeros((1, 2)), a[None])[0, :, 0]
+    step = np.diff(np.concatenate([[0.0], np.asarray(p)]))
+    v = float(soft.command(a[0])[0])
+    tau = soft.time_constant
+    # first control period: v (T - tau (1 - e^{-T/tau})), then ~v per step
+    assert step[0] == pytest.approx(v * (1 - tau * (1 - np.exp(-1 / tau))), rel=0.05)
+    assert step[-1] == pytest.approx(v, rel=1e-3)
+
+
+def test_translation_invariant_step_equals_the_full_step(stiff, actions):
+    full = MJXBody(translation_invariant=False)
+    p0 = jnp.array([[1.0, -2.0]])
+    np.testing.assert_allclose(_positions(stiff, p0, actions[:1]), _positions(full, p0, actions[:1]), atol=1e-12)
+
+    def ret(body, w):
+        return jnp.sum(jnp.exp(-jnp.sum(_positions(body, p0, w * actions[:1]) ** 2, -1) / 8))
+
+    np.testing.assert_allclose(jax.grad(lambda w: ret(stiff, w))(0.3), jax.grad(lambda w: ret(full, w))(0.3), rtol=1e-10)
+
+
+def test_translation_invariance_is_refused_for_position_dependent_dynamics(tmp_path):
+    xml = MODEL_PATH.read_text().replace('<joint name="x" type="slide" axis="1 0 0"/>',
+                                         '<joint name="x" type="slide" axis="1 0 0" stiffness="1"/>')
+    path = tmp_path / "spring.xml"
+    path.write_text(xml)
+    with pytest.raises(ValueError, match="stiffness"):
+        MJXBody(model_path=path)
+    MJXBody(model_path=path, translation_invariant=False)
+
+
+def test_gradient_through_mjx_rollout_matches_finite_differences(stiff):
+    assert jnp.zeros(()).dtype == jnp.float64, "run under tests/conftest.py (jax_enable_x64)"
+    env = OrganismEnv(stiff, OrganismTaskConfig(task="poe", horizon=12, sees_xy=True))
+    actor = ActorConfig(hidden=(8,))
+    params = init_actor(jax.random.key(3), actor, env.obs_size, env.action_size)
+    states = jax.vmap(env.reset)(jax.random.split(jax.random.key(4), 3))
+    policy = lambda p, o: apply_actor(actor, p, o)
+
+    flat, unravel = jax.flatten_util.ravel_pytree(params)
+
+    @jax.jit
+    def mean_return(x):
+        _, traj = jax.vmap(lambda s: rollout(env, policy, unravel(x), s, env.horizon))(states)
+        return jnp.mean(episode_return(traj))
+
+    g = jax.jit(jax.grad(mean_return))(flat)
+    assert bool(jnp.all(jnp.isfinite(g))) and float(jnp.linalg.norm(g)) > 1e-3
+    for i, key in enumerate(jax.random.split(jax.random.key(5), 3)):
+        u = jax.random.normal(key, flat.shape)
+        u = u / jnp.linalg.norm(u)
+        eps = 1e-5
+        fd = (mean_return(flat + eps * u) - mean_return(flat - eps * u)) / (2 * eps)
+        assert float(g @ u) == pytest.approx(float(fd), rel=1e-5, abs=1e-8)
+
+
+def test_gradient_at_zero_action_is_finite(stiff):
+    # |a| = 0 is where a plain norm has no derivative; the body must stay finite there.
+    def dist(a):
+        s = stiff.step(stiff.init(jnp.array([0.5, 0.5])), a)
+        return jnp.sum(stiff.position(s) ** 2)
+
+    g = jax.grad(dist)(jnp.zeros(2))
+    assert bool(jnp.all(jnp.isfinite(g)))
+
+
+def test_short_mjx_training_raises_validation_reward():
+    cfg = OrganismConfig(body="mjx", task=OrganismTaskConfig(task="fixed"), memory="none")
+    trainer = Trainer(make_env(cfg), cfg.actor,
+                      TrainConfig(iterations=200, batch_size=20, lr=0.01, eval_every=200, val_episodes=200))
+    before, _ = trainer.validate(trainer.init([0]).params)
+    _, hist = trainer.fit([0], progress=False)
+    after = hist.validation_reward[-1][0]
+    # Random actor: about 7; walking straight to the food: about 25 (bound 25.2).
+    assert after > before[0] + 10.0
+    assert after > 23.0
+
+
+def test_bench_rows_report_both_bodies():
+    from mbptt_mjx.bench_organism import bench_rows
+
+    cfg = OrganismConfig(task=OrganismTaskConfig(horizon=4), memory_nodes=2)
+    rows = bench_rows("cpu", batches=(8,), cfg=cfg, min_time=0.0, max_repeats=2)
+    assert [r["body"] for r in rows] == ["analytic", "mjx"]
+    for r in rows:
+        assert r["control_steps_per_s_forward"] > 0 and r["control_steps_per_s_grad"] > 0
+        assert r["grad_over_forward"] == pytest.approx(r["control_steps_per_s_forward"] / r["control_steps_per_s_grad"])
+    mjx_row = rows[1]
+    assert mjx_row["physics_steps_per_s_grad"] == pytest.approx(2 * mjx_row["control_steps_per_s_grad"])
