@@ -149,6 +149,7 @@ class BicycleTask(NamedTuple):
     reached: jax.Array  # () bool, front tyre came within goal_radius
     balanced: jax.Array  # () bool, |omega| never exceeded pi/15
     tanh_return: jax.Array  # () running sum of the tanh-wrapped reward (what fig. 4.5 plots)
+    upright_steps: jax.Array  # () int32, steps taken before |omega| first exceeded pi/15
 
 
 class BicycleEnv:
@@ -208,6 +209,7 @@ class BicycleEnv:
             reached=jnp.sqrt(jnp.sum((goal - view.front) ** 2)) <= self.cfg.goal_radius,
             balanced=jnp.abs(view.omega) <= phys.FALLEN,
             tanh_return=jnp.zeros((), dtype),
+            upright_steps=jnp.zeros((), jnp.int32),
         )
         return State(body=bstate, task=task, obs=self.observe(view, goal), reward=jnp.zeros((), dtype),
                      done=jnp.zeros((), bool), t=jnp.zeros((), jnp.int32))
@@ -241,11 +243,12 @@ class BicycleEnv:
         if c.terminate:
             done = done | (jnp.abs(bike.omega) >= TERMINATE_AT)
         dist = jnp.sqrt(jnp.sum((task.goal - bike.front) ** 2))
+        balanced = task.balanced & (jnp.abs(bike.omega) <= phys.FALLEN)
         new = replace(
             state, body=bstate, obs=self.observe(bike, task.goal), reward=reward, done=done, t=t,
             task=task._replace(
                 key=key, reached=task.reached | (dist <= c.goal_radius),
-                balanced=task.balanced & (jnp.abs(bike.omega) <= phys.FALLEN),
+                balanced=balanced, upright_steps=task.upright_steps + balanced.astype(jnp.int32),
                 tanh_return=task.tanh_return + tanh_reward),
         )
         # a finished episode stays frozen and earns nothing
@@ -306,7 +309,8 @@ def make_env(cfg: BicycleConfig, params: phys.BicycleParams = phys.BicycleParams
 def evaluate(env: BicycleEnv, policy: Any, params: Any, keys: jax.Array, steps: int | None = None) -> dict:
     """Per-episode outcomes of rides started by env.reset(keys[i]) (forward only).
 
-    Returns arrays: balanced (never |omega| > pi/15), progress_ratio
+    Returns arrays: balanced (never |omega| > pi/15), upright_steps (steps
+    before that first happened), progress_ratio
     ((d_0 - d_T) / (v steps dt), at most 1), reached (front tyre within the goal
     radius at some step), survival (steps before the episode ended), return,
     tanh_return.
@@ -325,6 +329,7 @@ def evaluate(env: BicycleEnv, policy: Any, params: Any, keys: jax.Array, steps: 
         return dict(balanced=final.task.balanced,
                     progress_ratio=jnp.minimum((final.task.start_distance - d_end) / ridden, 1.0),
                     reached=final.task.reached, survival=surv, final_distance=d_end,
+                    upright_steps=final.task.upright_steps,
                     **{"return": jnp.sum(traj.reward)}, tanh_return=final.task.tanh_return)
 
     return jax.vmap(one)(keys)
@@ -339,6 +344,7 @@ def summarise(outcomes: dict) -> dict:
         "mean_progress_ratio": float(np.mean(outcomes["progress_ratio"])),
         "goal_reached_fraction": float(np.mean(outcomes["reached"])),
         "mean_survival": float(np.mean(outcomes["survival"])),
+        "mean_upright_steps": float(np.mean(outcomes["upright_steps"])),
         "mean_return": float(np.mean(outcomes["return"])),
         "mean_tanh_return": float(np.mean(outcomes["tanh_return"])),
     }

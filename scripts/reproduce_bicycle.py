@@ -32,11 +32,13 @@ from mbptt_mjx import checkpoint as ckpt
 from mbptt_mjx.bptt import Trainer, rollout, unstack
 
 VARIANTS = {  # name -> (tanh, terminate)
-    "tanh, no early termination": (True, False),
-    "no tanh, no early termination": (False, False),
-    "tanh, early termination": (True, True),
-    "no tanh, early termination": (False, True),
+    "tanh": (True, False),
+    "no-tanh": (False, False),
+    "tanh+terminate": (True, True),
+    "no-tanh+terminate": (False, True),
 }
+LABELS = {"tanh": "tanh, no early termination", "no-tanh": "no tanh, no early termination",
+          "tanh+terminate": "tanh, early termination", "no-tanh+terminate": "no tanh, early termination"}
 
 
 def parse(argv=None):
@@ -66,21 +68,24 @@ def train_variant(name: str, args, out: Path) -> dict:
     env = B.make_env(exp)
     trainer = Trainer(env, exp.actor, cfg)
     seeds = list(range(args.seeds))
-    run_dir = out / "runs" / name.replace(", ", "_").replace(" ", "-")
+    run_dir = out / "runs" / name
     val_keys = jax.random.split(jax.random.key(cfg.val_seed), cfg.val_episodes)
     val = jax.jit(jax.vmap(lambda p: B.evaluate(env, trainer.policy, p, val_keys)))
     template = trainer.init(seeds)
+    # survival: steps before the ride ended (early termination) or, without
+    # termination, before the bike first fell (|omega| > pi/15)
     curve = {"iteration": [], "tanh_return": [], "survival": [], "max_tanh_return": [], "max_survival": [],
              "balanced": [], "wall_s": []}
+    surv_key = "survival" if terminate else "upright_steps"
     t0 = time.perf_counter()
 
     def record(it, ts_params):
         o = jax.tree_util.tree_map(np.asarray, val(ts_params))  # (K, N)
         curve["iteration"].append(it)
         curve["tanh_return"].append(o["tanh_return"].mean(1).tolist())
-        curve["survival"].append(o["survival"].mean(1).tolist())
+        curve["survival"].append(o[surv_key].mean(1).tolist())
         curve["max_tanh_return"].append(o["tanh_return"].max(1).tolist())
-        curve["max_survival"].append(o["survival"].max(1).tolist())
+        curve["max_survival"].append(o[surv_key].max(1).tolist())
         curve["balanced"].append(o["balanced"].mean(1).tolist())
         curve["wall_s"].append(time.perf_counter() - t0)
         print(f"[{name}] it {it}: tanh return {np.mean(curve['tanh_return'][-1]):.2f}, "
@@ -129,7 +134,8 @@ def fig_4_5(results: list[dict], path: Path) -> None:
         title = "early termination at |omega| >= pi/9" if terminate else "no early termination (omega clipped to +-pi/2)"
         axes[row, 0].set_title(f"({'ab'[row]}) {title}", fontsize=10, loc="left")
         axes[row, 0].set_ylabel("tanh-wrapped return")
-        axes[row, 1].set_ylabel("survival (steps)")
+        axes[row, 1].set_ylabel("survival: steps before the reset" if terminate
+                                else "steps before falling (|omega| > pi/15)")
     for ax in axes.flat:
         ax.grid(alpha=0.3)
     for ax in axes[1]:
@@ -171,7 +177,7 @@ def fig_4_6(results: dict, path: Path, n: int = 8) -> None:
 
     fig, axes = plt.subplots(2, 2, figsize=(11, 9))
     colours = plt.cm.tab10(np.arange(n) % 10)
-    for col, name in enumerate(("no tanh, no early termination", "tanh, no early termination")):
+    for col, name in enumerate(("no-tanh", "tanh")):
         if name not in results:
             continue
         paths, om, goals = rides(results[name], n, seed=46)
@@ -182,10 +188,10 @@ def fig_4_6(results: dict, path: Path, n: int = 8) -> None:
             axr.plot(np.degrees(om[i]), color=colours[i], lw=1)
         ax.plot(0, 0, "ko", ms=4)
         ax.set_aspect("equal")
-        ax.set_title(f"({'ac'[col]}) paths, {name}", fontsize=10, loc="left")
+        ax.set_title(f"({'ac'[col]}) paths, {LABELS[name]}", fontsize=10, loc="left")
         ax.set_xlabel("x (m)")
         ax.set_ylabel("y (m)")
-        axr.set_title(f"({'bd'[col]}) roll omega, {name}", fontsize=10, loc="left")
+        axr.set_title(f"({'bd'[col]}) roll omega, {LABELS[name]}", fontsize=10, loc="left")
         axr.axhline(12, color="k", ls=":", lw=0.8)
         axr.axhline(-12, color="k", ls=":", lw=0.8)
         axr.set_xlabel("step t (0.01 s)")
@@ -237,7 +243,7 @@ def table(results: list[dict], tgt: dict, args) -> str:
         g = t.get("goal_30m", {})
         lk = t.get("goal_1km", {})
         lines.append(
-            f"| {res['name']} | {m[-1]:.2f} +- {hi[-1] - m[-1]:.2f} | {s:.0f} | "
+            f"| {LABELS[res['name']]} | {m[-1]:.2f} +- {hi[-1] - m[-1]:.2f} | {s:.0f} | "
             f"{g.get('balanced_fraction', float('nan')):.3f} | {g.get('mean_progress_ratio', float('nan')):.3f} | "
             + (f"{lk['goal_reached_fraction']:.3f} |" if lk else "- |"))
     return "\n".join(lines) + "\n"
