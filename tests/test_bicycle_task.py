@@ -5,6 +5,7 @@ import dataclasses
 import math
 
 import jax
+from jax.flatten_util import ravel_pytree
 import jax.numpy as jnp
 import numpy as np
 import pytest
@@ -147,7 +148,7 @@ def ride_return(env, horizon=100):
 
 
 def _fd_check(f, params, n_checks=6, eps=1e-6, seed=0):
-    flat, unravel = jax.flatten_util.ravel_pytree(params)
+    flat, unravel = ravel_pytree(params)
     g = jax.grad(lambda x: f(unravel(x)))(flat)
     assert bool(jnp.all(jnp.isfinite(g)))
     rng = np.random.default_rng(seed)
