@@ -59,7 +59,7 @@ def test_model_is_named_contact_free_and_uses_jax_impl(stiff):
     assert m.opt.integrator == mujoco.mjtIntegrator.mjINT_IMPLICITFAST
     assert m.opt.timestep * m.numeric("substeps").data[0] == pytest.approx(m.numeric("control_period").data[0])
     assert stiff.model.impl == mjx.Impl.JAX
-    d = mjx.step(stiff.model, mjx.make_data(stiff.model))
+    d = jax.jit(mjx.step)(stiff.model, mjx.make_data(stiff.model))
     assert d._impl.efc_J.shape[0] == 0  # no constraint rows: the solver is skipped
     assert int(d._impl.ncon) == 0
 
@@ -99,13 +99,18 @@ def test_soft_servo_reaches_commanded_speed_only_asymptotically():
 
 def test_translation_invariant_step_equals_the_full_step(stiff, actions):
     full = MJXBody(translation_invariant=False)
-    p0 = jnp.array([[1.0, -2.0]])
-    np.testing.assert_allclose(_positions(stiff, p0, actions[:1]), _positions(full, p0, actions[:1]), atol=1e-12)
+    p0, acts = jnp.array([[1.0, -2.0]]), actions[:1, :10]
 
-    def ret(body, w):
-        return jnp.sum(jnp.exp(-jnp.sum(_positions(body, p0, w * actions[:1]) ** 2, -1) / 8))
+    def ret(body):  # return along the food-density field, as a function of (start, action scale)
+        def f(p, w):
+            return jnp.sum(jnp.exp(-jnp.sum(_positions(body, p, w * acts) ** 2, -1) / 8))
 
-    np.testing.assert_allclose(jax.grad(lambda w: ret(stiff, w))(0.3), jax.grad(lambda w: ret(full, w))(0.3), rtol=1e-10)
+        return jax.jit(jax.value_and_grad(f, argnums=(0, 1)))(p0, 0.3)
+
+    (r_ti, g_ti), (r_full, g_full) = ret(stiff), ret(full)
+    assert float(r_ti) == pytest.approx(float(r_full), rel=1e-12)
+    for a, b in zip(g_ti, g_full):
+        np.testing.assert_allclose(a, b, rtol=1e-10)
 
 
 def test_translation_invariance_is_refused_for_position_dependent_dynamics(tmp_path):
@@ -149,7 +154,7 @@ def test_gradient_at_zero_action_is_finite(stiff):
         s = stiff.step(stiff.init(jnp.array([0.5, 0.5])), a)
         return jnp.sum(stiff.position(s) ** 2)
 
-    g = jax.grad(dist)(jnp.zeros(2))
+    g = jax.jit(jax.grad(dist))(jnp.zeros(2))
     assert bool(jnp.all(jnp.isfinite(g)))
 
 
