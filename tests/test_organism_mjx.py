@@ -10,6 +10,7 @@ import jax.numpy as jnp
 import mujoco
 import numpy as np
 import pytest
+from jax.flatten_util import ravel_pytree
 from mujoco import mjx
 
 from mbptt_mjx.bptt import TrainConfig, Trainer, episode_return, rollout
@@ -131,7 +132,7 @@ def test_gradient_through_mjx_rollout_matches_finite_differences(stiff):
     states = jax.vmap(env.reset)(jax.random.split(jax.random.key(4), 3))
     policy = lambda p, o: apply_actor(actor, p, o)
 
-    flat, unravel = jax.flatten_util.ravel_pytree(params)
+    flat, unravel = ravel_pytree(params)
 
     @jax.jit
     def mean_return(x):

@@ -22,7 +22,10 @@ speed only after a few time constants and overshoots when the command turns.
 The carried body state is the minimal :class:`MJXState` (qpos, qvel): every
 ``mjx.step`` starts from a template ``mjx.Data`` with these two fields (and
 ``ctrl``) replaced, so no derived quantity is carried through the scan and the
-backward pass stores the least. Nothing collides (contype = conaffinity = 0),
+backward pass stores the least. By default each step also runs from
+qpos = 0 and adds its displacement (``translation_invariant``; exact for this
+model, checked at construction), so the kinematics are compile-time
+constants and gradients cost about 3.5x less. Nothing collides (contype = conaffinity = 0),
 so MJX has no contacts and the constraint solver never runs.
 """
 
