@@ -114,21 +114,22 @@ def train_tabular(
     else:
         Q = np.asarray(q_init, dtype=np.float64).reshape(n_cells * per_cell, 4).tolist()
     R = REWARD
+    C = [0] * n_cells
     for ep in range(episodes):
         goal = exits[ep % n_exits]
-        C = [0] * n_cells
+        if memory:
+            C = [0] * n_cells
         cell = start
         q = Q[cell * per_cell]  # Q[s, :] of the current state
+        m = max(q)  # kept equal to max(q): the next state's max is reused
         for _ in range(max_steps):
             if rand() < eps:
                 a = int(rand() * 4)
+            elif q.count(m) == 1:
+                a = q.index(m)
             else:
-                m = max(q)
-                if q.count(m) == 1:
-                    a = q.index(m)
-                else:
-                    ties = [i for i in range(4) if q[i] == m]
-                    a = ties[int(rand() * len(ties))]
+                ties = [i for i in range(4) if q[i] == m]
+                a = ties[int(rand() * len(ties))]
             nxt = moves[cell][a]
             if memory:
                 C[cell] |= _BIT[a]  # eq. 3.5
@@ -138,7 +139,10 @@ def train_tabular(
             if nxt == goal:
                 q[a] += lr * (R - q[a])
                 break
-            q[a] += lr * (R + gamma * max(q2) - q[a])
+            m = max(q2)
+            q[a] += lr * (R + gamma * m - q[a])
+            if q2 is q:  # same state again (a bump): its max just changed
+                m = max(q)
             cell = nxt
             q = q2
     return np.array(Q, dtype=np.float64).reshape(shape)
@@ -168,17 +172,24 @@ def train_wall_follower(
         goal = exits[ep % n_exits]
         cell = start
         q = Q[wcode[cell] * 4 + 0]  # previous action starts as North
+        m = max(q)
         for _ in range(max_steps):
             if rand() < eps:
                 a = int(rand() * 4)
+            elif q.count(m) == 1:
+                a = q.index(m)
             else:
-                a = _pick(q, rand)
+                ties = [i for i in range(4) if q[i] == m]
+                a = ties[int(rand() * len(ties))]
             nxt = moves[cell][a]
             q2 = Q[wcode[nxt] * 4 + a]  # previous action := a, even after a bump
             if nxt == goal:
                 q[a] += lr * (R - q[a])
                 break
-            q[a] += lr * (R + gamma * max(q2) - q[a])
+            m = max(q2)
+            q[a] += lr * (R + gamma * m - q[a])
+            if q2 is q:
+                m = max(q)
             cell = nxt
             q = q2
     return np.array(Q, dtype=np.float64).reshape(2, 2, 2, 2, 4, 4)
