@@ -48,7 +48,7 @@ def parse(argv=None):
     p.add_argument("--iterations", type=int, default=1000)
     p.add_argument("--batch-size", type=int, default=100)
     p.add_argument("--lr", type=float, default=1e-2)
-    p.add_argument("--grad-clip", type=float, default=1.0)
+    p.add_argument("--grad-clip", type=float, default=1.0, help="global-norm clip; 0: none (the thesis's code)")
     p.add_argument("--eval-every", type=int, default=50)
     p.add_argument("--val-episodes", type=int, default=100)
     p.add_argument("--goal-angle", type=float, default=90.0, help="training/eval goals up to this many degrees off")
@@ -63,7 +63,7 @@ def train_variant(name: str, args, out: Path) -> dict:
     tanh, terminate = VARIANTS[name]
     exp = B.BicycleConfig(task=B.BicycleTaskConfig(tanh=tanh, terminate=terminate, goal_angle=args.goal_angle))
     cfg = dataclasses.replace(B.default_train_config(exp), iterations=args.iterations, batch_size=args.batch_size,
-                              lr=args.lr, grad_clip=args.grad_clip, eval_every=args.eval_every,
+                              lr=args.lr, grad_clip=args.grad_clip or None, eval_every=args.eval_every,
                               val_episodes=args.val_episodes)
     env = B.make_env(exp)
     trainer = Trainer(env, exp.actor, cfg)
@@ -229,7 +229,7 @@ def table(results: list[dict], tgt: dict, args) -> str:
     k = args.seeds
     lines = [
         f"Analytic bicycle, {k} seeds x {args.iterations} iterations x batch {args.batch_size} x 1000 steps, "
-        f"Adam lr {args.lr:g}, grad clip {args.grad_clip:g}; goals 30 m away up to {args.goal_angle:g} deg off. "
+        f"Adam lr {args.lr:g}, grad clip {args.grad_clip or 'none'}; goals 30 m away up to {args.goal_angle:g} deg off. "
         f"Validation: {args.val_episodes} fixed rides; targets: {args.eval_episodes} fresh rides per seed.",
         "",
         "| variant | tanh return (mean +- 95%) | survival (steps) | balanced | progress ratio | 1 km goal reached |",
