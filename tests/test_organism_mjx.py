@@ -96,6 +96,10 @@ def test_soft_servo_reaches_commanded_speed_only_asymptotically():
     # first control period: v (T - tau (1 - e^{-T/tau})), then ~v per step
     assert step[0] == pytest.approx(v * (1 - tau * (1 - np.exp(-1 / tau))), rel=0.05)
     assert step[-1] == pytest.approx(v, rel=1e-3)
+    # Only the time constant m / kv matters: twice the mass on twice the gain moves alike.
+    heavy = MJXBody.soft(kv=4.0, mass=2.0)
+    assert heavy.time_constant == tau
+    np.testing.assert_allclose(_positions(heavy, jnp.zeros((1, 2)), a[None])[0, :, 0], p, atol=1e-9)
 
 
 def test_translation_invariant_step_equals_the_full_step(stiff, actions):
@@ -120,8 +124,9 @@ def test_translation_invariance_is_refused_for_position_dependent_dynamics(tmp_p
     path = tmp_path / "spring.xml"
     path.write_text(xml)
     with pytest.raises(ValueError, match="stiffness"):
-        MJXBody(model_path=path)
-    MJXBody(model_path=path, translation_invariant=False)
+        MJXBody(model_path=path, translation_invariant=True)
+    assert not MJXBody(model_path=path).translation_invariant  # the default falls back to the full step
+    assert MJXBody().translation_invariant
 
 
 def test_gradient_through_mjx_rollout_matches_finite_differences(stiff):

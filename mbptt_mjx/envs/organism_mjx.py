@@ -102,7 +102,8 @@ class MJXBody:
     "implicitfast" (default), "euler" or "rk4"; `checkpoint`: rematerialise each
     substep in the backward pass (less memory, more compute);
     `translation_invariant`: step from the origin and add the displacement
-    (exact for this model, see `physics_step`; 3x cheaper gradients).
+    (exact for this model, see `physics_step`; 3x cheaper gradients); None:
+    whenever the model allows it.
     """
 
     name = "mjx"
@@ -117,7 +118,7 @@ class MJXBody:
         integrator: str | None = None,
         max_speed: float | None = None,
         checkpoint: bool = False,
-        translation_invariant: bool = True,
+        translation_invariant: bool | None = None,
         model_path: str | Path = MODEL_PATH,
     ):
         m = mujoco.MjModel.from_xml_path(str(model_path))
@@ -161,7 +162,7 @@ class MJXBody:
         reason = _position_dependence(m)
         if translation_invariant and reason:
             raise ValueError(f"translation_invariant needs dynamics that ignore qpos, but {reason}")
-        self.translation_invariant = translation_invariant
+        self.translation_invariant = not reason if translation_invariant is None else translation_invariant
 
     @classmethod
     def soft(cls, **kwargs) -> "MJXBody":
