@@ -150,12 +150,36 @@ class History:
         return dataclasses.asdict(self)
 
 
-class Trainer:
-    """BPTT trainer for one env and actor; several seeds trained in lock-step."""
+def batch_mesh(devices: int | None = None):
+    """A 1-D device mesh (axis "batch") over the first `devices` devices (None: all)."""
+    from jax.sharding import Mesh
 
-    def __init__(self, env: Any, actor: ActorConfig, cfg: TrainConfig, horizon: int | None = None):
+    avail = jax.devices()
+    n = len(avail) if devices is None else int(devices)
+    if not 1 <= n <= len(avail):
+        raise ValueError(f"devices must be between 1 and {len(avail)} (the devices JAX sees), got {devices}")
+    return Mesh(np.array(avail[:n]), ("batch",))
+
+
+class Trainer:
+    """BPTT trainer for one env and actor; several seeds trained in lock-step.
+
+    Data parallel: the trajectory batch (training and validation) is sharded
+    over a 1-D device mesh with `jax.sharding`; parameters are replicated and
+    the compiler inserts the gradient reduction. The same code runs on one
+    device or many (`devices`: how many of `jax.devices()`, default all).
+    """
+
+    def __init__(self, env: Any, actor: ActorConfig, cfg: TrainConfig, horizon: int | None = None,
+                 devices: int | None = None):
         self.env, self.actor, self.cfg = env, actor, cfg
         self.horizon = int(horizon or env.horizon)
+        self.mesh = batch_mesh(devices)
+        n_dev = self.mesh.devices.size
+        for name in ("batch_size", "val_episodes"):
+            if getattr(cfg, name) % n_dev:
+                raise ValueError(f"{name.replace('_', '-')} {getattr(cfg, name)} must be a multiple of "
+                                 f"the number of devices ({n_dev})")
         self.optimizer = make_optimizer(cfg)
         self.policy: Policy = lambda params, obs: apply_actor(actor, params, obs)
         self._chunk = jax.jit(jax.vmap(self._chunk_one, in_axes=(0, None)), static_argnums=1)
@@ -169,7 +193,13 @@ class Trainer:
         return TrainState(params, self.optimizer.init(params), jax.random.key_data(k_train))
 
     def batch_states(self, key: jax.Array, n: int) -> State:
-        return jax.vmap(self.env.reset)(jax.random.split(key, n))
+        states = jax.vmap(self.env.reset)(jax.random.split(key, n))
+        if self.mesh.devices.size == 1 or n % self.mesh.devices.size:
+            return states
+        from jax.sharding import NamedSharding, PartitionSpec
+
+        batch = NamedSharding(self.mesh, PartitionSpec("batch"))
+        return jax.tree_util.tree_map(lambda x: jax.lax.with_sharding_constraint(x, batch), states)
 
     def returns(self, params: Any, states: State) -> tuple[jax.Array, jax.Array]:
         """(return, survival) of each episode started from the batched `states`."""

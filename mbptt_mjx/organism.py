@@ -22,7 +22,8 @@ class OrganismConfig:
     task: OrganismTaskConfig = OrganismTaskConfig()
     memory: str = "mgu"  # one of memory.CELLS
     memory_nodes: int = 20  # m
-    actor: ActorConfig = ActorConfig(hidden=(20,))
+    # 1 x 20 tanh as in the thesis, plus dense shortcuts (input -> output), see docs/organism.md
+    actor: ActorConfig = ActorConfig(hidden=(20,), shortcuts=True)
 
     def __post_init__(self):
         if self.body not in BODIES:
@@ -61,7 +62,16 @@ def make_env(cfg: OrganismConfig) -> Any:
 
 
 def default_train_config(cfg: OrganismConfig):
-    """The tuned training defaults for `cfg` (see docs/organism.md)."""
+    """The tuned training defaults for `cfg` (docs/organism.md says how they were chosen).
+
+    Adam at a peak lr of 1e-2 with cosine decay and global-norm clipping at 1
+    learns about 3x faster than the thesis's constant 1e-3 and does not
+    collapse into the stand-still basin at batch 300; fixed food is easy
+    (the bound is reached within a few hundred iterations).
+    """
     from mbptt_mjx.bptt import TrainConfig
 
-    return TrainConfig(iterations=10_000, batch_size=100, lr=1e-3, eval_every=500)
+    common = dict(lr=1e-2, schedule="cosine", grad_clip=1.0, eval_every=250, val_episodes=10_000)
+    if cfg.task.task == "fixed":
+        return TrainConfig(iterations=1000, batch_size=100, **common)
+    return TrainConfig(iterations=6000, batch_size=300, **common)

@@ -19,6 +19,15 @@ from typing import Any, Callable
 from mbptt_mjx.cli import CLIError
 
 
+class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
+    """Shows a default only where there is one worth showing (not None/False)."""
+
+    def _get_help_string(self, action):
+        if action.default is None or action.default is False or action.default is argparse.SUPPRESS:
+            return action.help
+        return super()._get_help_string(action)
+
+
 def positive_int(text: str) -> int:
     try:
         v = int(text)
@@ -62,18 +71,22 @@ def finite_float(text: str) -> float:
 def add_train_options(p: argparse.ArgumentParser, *, default_out: str) -> None:
     """Options of every `train` command (defaults None = the experiment's default)."""
     g = p.add_argument_group("training (BPTT)")
-    g.add_argument("--iterations", type=positive_int, help="parameter updates (default: the experiment's tuned default)")
+    g.add_argument("--iterations", type=positive_int, help="parameter updates (default: the experiment's tuned default, see docs)")
     g.add_argument("--batch-size", type=positive_int, help="trajectories per update")
     g.add_argument("--lr", type=positive_float, help="peak learning rate of the optimizer")
-    g.add_argument("--optimizer", choices=["adam", "adamw", "sgd"], help="optax optimizer (default adam)")
+    g.add_argument("--optimizer", choices=["adam", "adamw", "sgd"], help="optax optimizer (default: adam)")
     g.add_argument("--schedule", choices=["constant", "cosine"], help="learning-rate schedule")
     g.add_argument("--warmup", type=nonneg_int, help="linear learning-rate warm-up iterations")
     g.add_argument("--grad-clip", type=positive_float, help="clip the gradient's global norm to this value")
     g.add_argument("--eval-every", type=positive_int, help="iterations between validations/checkpoints")
     g.add_argument("--val-episodes", type=positive_int, help="size of the fixed validation set")
+    g.add_argument("--devices", type=positive_int,
+                   help="shard the trajectory batch over this many devices (default: all JAX sees)")
+    g.add_argument("--distributed", action="store_true",
+                   help="call jax.distributed.initialize() first (multi-host; see README)")
     g.add_argument("--seeds", type=positive_int, default=1, help="number of seeds trained at once (vmap)")
     g.add_argument("--seed", type=int, default=0, help="first seed; seeds are S .. S+K-1")
-    g.add_argument("--out", default=default_out, help=f"run folder for metrics, checkpoints, figures (default {default_out})")
+    g.add_argument("--out", default=default_out, help="run folder for metrics, checkpoints, figures")
     g.add_argument("--resume", action="store_true", help="continue from the run folder's latest checkpoint")
     g.add_argument("--no-progress", action="store_true", help="no progress bar")
     g.add_argument("--json", action="store_true", help="print the final metrics as one JSON object on stdout")
@@ -192,3 +205,11 @@ def actor_from_meta(meta: dict) -> Any:
     a = dict(meta["actor"])
     a["hidden"] = tuple(a["hidden"])
     return ActorConfig(**a)
+
+
+def init_distributed(args: argparse.Namespace) -> None:
+    """Multi-host start-up: every host runs the same command with --distributed."""
+    if getattr(args, "distributed", False):
+        import jax
+
+        jax.distributed.initialize()

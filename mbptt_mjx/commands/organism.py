@@ -20,7 +20,7 @@ def register(sub: argparse._SubParsersAction) -> None:
 
     t = osub.add_parser("train", help="train by BPTT (several seeds at once)",
                         description="Train the organism by BPTT. Writes DIR/metrics.json, checkpoints and figures.",
-                        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+                        formatter_class=common.HelpFormatter)
     g = t.add_argument_group("experiment")
     g.add_argument("--body", choices=["analytic", "mjx"], default="analytic",
                    help="thesis kinematics, or the MJCF point mass differentiated through mjx.step")
@@ -29,15 +29,21 @@ def register(sub: argparse._SubParsersAction) -> None:
     g.add_argument("--memory", choices=MEMORY_TYPES, default="mgu", help="memory cell inside the env step")
     g.add_argument("--memory-nodes", type=common.nonneg_int, default=20, help="m, memory nodes")
     g.add_argument("--hidden", type=common.positive_int, default=20, help="width of the actor's tanh hidden layer")
+    g.add_argument("--shortcuts", action=argparse.BooleanOptionalAction, default=True,
+                   help="dense shortcut connections (the output layer also sees the inputs); "
+                        "--no-shortcuts is the thesis's plain MLP")
+    g.add_argument("--sensor-gain", type=common.positive_float, default=10.0,
+                   help="the actor observes gain x the food sensor (the thesis: 1)")
     g.add_argument("--horizon", type=common.positive_int, default=30, help="L, control steps per episode")
     g.add_argument("--no-sensor", action="store_true", help="ablation: the actor does not see the food sensor")
     g.add_argument("--sees-xy", action="store_true", help="the actor also sees its position (x, y) (eq. 5.1)")
     common.add_train_options(t, default_out="runs/organism")
+    t.add_argument("--no-figures", action="store_true", help="skip the PNG figures (no matplotlib needed)")
     t.set_defaults(func=cmd_train)
 
     e = osub.add_parser("eval", help="evaluate a checkpoint on a fresh sample of episodes",
                         description="Evaluate every seed of a checkpoint on N fresh episodes drawn from --seed.",
-                        formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+                        formatter_class=common.HelpFormatter)
     e.add_argument("checkpoint", help="checkpoint file, or run folder (its latest checkpoint)")
     e.add_argument("--episodes", type=common.positive_int, default=10_000, help="episodes per seed")
     e.add_argument("--seed", type=int, default=1, help="seed of the evaluation sample")
@@ -45,7 +51,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     e.set_defaults(func=cmd_eval)
 
     pl = osub.add_parser("plot", help="learning curve and top-down trajectories of a run",
-                         formatter_class=argparse.ArgumentDefaultsHelpFormatter)
+                         formatter_class=common.HelpFormatter)
     pl.add_argument("checkpoint", help="checkpoint file, or run folder")
     pl.add_argument("--episodes", type=common.positive_int, default=8, help="trajectories to draw")
     pl.add_argument("--seed", type=int, default=3, help="seed of the drawn episodes")
@@ -62,10 +68,10 @@ def experiment_config(args: argparse.Namespace):
         task = OrganismTaskConfig(
             task=args.task, horizon=args.horizon,
             sensor=False if args.no_sensor else None,
-            sees_xy=True if args.sees_xy else None,
+            sees_xy=True if args.sees_xy else None, sensor_gain=args.sensor_gain,
         )
         return OrganismConfig(body=args.body, task=task, memory=args.memory,
-                              memory_nodes=args.memory_nodes, actor=ActorConfig(hidden=(args.hidden,)))
+                              memory_nodes=args.memory_nodes, actor=ActorConfig(hidden=(args.hidden,), shortcuts=args.shortcuts))
     except ValueError as e:
         raise CLIError(str(e)) from None
 
@@ -84,7 +90,7 @@ def rebuild(meta: dict):
     if meta.get("experiment") != "organism":
         raise CLIError(f"this checkpoint is a {meta.get('experiment')!r} run, not an organism run")
     exp = OrganismConfig.from_json(meta["config"])
-    return Trainer(make_env(exp), exp.actor, common.train_config_from_meta(meta))
+    return Trainer(make_env(exp), exp.actor, common.train_config_from_meta(meta), devices=1)
 
 
 def cmd_train(args: argparse.Namespace) -> int:
@@ -95,12 +101,17 @@ def cmd_train(args: argparse.Namespace) -> int:
     from mbptt_mjx.organism import make_env
 
     seeds = list(range(args.seed, args.seed + args.seeds))
-    trainer = Trainer(make_env(exp), exp.actor, cfg)
+    common.init_distributed(args)
+    try:
+        trainer = Trainer(make_env(exp), exp.actor, cfg, devices=args.devices)
+    except ValueError as e:
+        raise CLIError(str(e)) from None
     meta = {"experiment": "organism", "config": exp.to_json()}
     common.log(f"training {exp.body} organism, task {exp.task.task}, memory {exp.memory} "
                f"(m={exp.memory_nodes}), seeds {seeds}, {cfg.iterations} iterations -> {out}")
     ts, hist, metrics = common.fit_run(trainer, seeds, out, meta, resume=args.resume, progress=not args.no_progress)
-    write_figures(trainer, ts, hist, exp, out)
+    if not args.no_figures:
+        write_figures(trainer, ts, hist, exp, out)
     common.log(f"final validation reward {metrics['final_validation_reward']:.3f} "
                f"(per seed {[round(x, 3) for x in metrics['per_seed_final_validation_reward']]})")
     if args.json:

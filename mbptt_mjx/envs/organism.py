@@ -34,13 +34,15 @@ class OrganismTaskConfig:
     food_range: float = 4.0  # poe task: food xy ~ U[-r, r]^2
     food_z_range: float = 0.5  # poe task: food z ~ U[-r, r]
     length_scale: float = 8.0  # the 8 in exp(-|p - p_food|^2 / 8)
-    sensor_gain: float = 1.0  # the actor observes gain * d(p): an input scaling, not new information
+    sensor_gain: float = 10.0  # the actor observes gain * d(p) (thesis: 1); an input scaling, no new information
 
     def __post_init__(self):
         if self.task not in TASKS:
             raise ValueError(f"unknown task {self.task!r}; choose one of {', '.join(TASKS)}")
         if self.horizon <= 0:
             raise ValueError(f"horizon must be a positive number of steps, got {self.horizon}")
+        if not self.sensor_gain > 0:
+            raise ValueError(f"sensor-gain must be positive, got {self.sensor_gain}")
 
     @property
     def observes_xy(self) -> bool:

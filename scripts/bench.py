@@ -1,0 +1,119 @@
+#!/usr/bin/env python
+"""Benchmarks of mbptt_mjx, written as one JSON object.
+
+Sections (``--only a,b``; default all that the machine allows):
+
+* ``organism``: control steps/s forward and with gradients, analytic and MJX
+  bodies, at several batch sizes (`mbptt_mjx.bench_organism`), and the time
+  to a validation reward (POE, MGU, one seed, defaults, compile included);
+* ``bicycle``: analytic bicycle steps/s forward and with gradients;
+* ``maze``: wall time of the full tabular table 3.2.
+
+Example::
+
+    python scripts/bench.py --only organism --json --out results/bench_cpu.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import sys
+import time
+from pathlib import Path
+
+SECTIONS = ("organism", "time_to_target", "bicycle", "maze")
+
+
+def device_name() -> str:
+    import jax
+
+    d = jax.devices()[0]
+    if d.platform == "cpu":
+        return f"cpu ({os.cpu_count()} cores, {platform.processor() or platform.machine()})"
+    return f"{d.platform} ({d.device_kind})"
+
+
+def time_to_target(target: float, body: str, max_seconds: float) -> dict:
+    """Seconds from nothing (compile included) until one seed's validation reward >= target."""
+    import dataclasses
+
+    from mbptt_mjx.bptt import Trainer
+    from mbptt_mjx.organism import OrganismConfig, default_train_config, make_env
+
+    t0 = time.perf_counter()
+    exp = OrganismConfig(body=body)
+    cfg = default_train_config(exp)
+    cfg = dataclasses.replace(cfg, eval_every=min(cfg.eval_every, 250))
+    trainer = Trainer(make_env(exp), exp.actor, cfg)
+    reached = {}
+
+    def cb(it, hist):
+        if "s" not in reached and hist.validation_reward[-1][0] >= target:
+            reached.update(s=time.perf_counter() - t0, it=it)
+        if time.perf_counter() - t0 > max_seconds:
+            raise TimeoutError
+
+    try:
+        _, hist = trainer.fit([0], progress=False, callback=cb, stop_at=target)
+    except TimeoutError:
+        pass
+    return {"body": body, "target": target, "device": device_name(),
+            "seconds": reached.get("s"), "iteration": reached.get("it"),
+            "gave_up_after_s": None if reached else max_seconds,
+            "validation_episodes": cfg.val_episodes, "eval_every": cfg.eval_every}
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--only", default=",".join(SECTIONS), help=f"comma-separated sections from {SECTIONS}")
+    p.add_argument("--batches", default="100,1000,10000", help="organism batch sizes")
+    p.add_argument("--bodies", default="analytic,mjx", help="organism bodies")
+    p.add_argument("--target", type=float, action="append",
+                   help="time-to-target validation rewards (default 23.88 analytic; 23.0 mjx)")
+    p.add_argument("--max-seconds", type=float, default=600, help="give up on a time-to-target after this")
+    p.add_argument("--maze-trials", type=int, default=10)
+    p.add_argument("--maze-episodes", type=int, default=100_000)
+    p.add_argument("--json", action="store_true", help="print the result as one JSON object on stdout")
+    p.add_argument("--out", help="also write the JSON object to this file")
+    args = p.parse_args(argv)
+    only = [s for s in args.only.split(",") if s]
+    bad = [s for s in only if s not in SECTIONS]
+    if bad:
+        p.error(f"unknown section(s) {bad}; choose from {SECTIONS}")
+
+    result: dict = {"python": sys.version.split()[0], "started": time.strftime("%Y-%m-%dT%H:%M:%S")}
+    if set(only) & {"organism", "time_to_target", "bicycle"}:
+        import jax
+
+        result.update(jax=jax.__version__, device=device_name())
+    if "organism" in only:
+        from mbptt_mjx.bench_organism import bench_rows
+
+        result["organism"] = bench_rows(device_name(), tuple(int(b) for b in args.batches.split(",")),
+                                        bodies=tuple(args.bodies.split(",")))
+    if "time_to_target" in only:
+        bodies = args.bodies.split(",")
+        targets = args.target or [23.88 if b == "analytic" else 23.0 for b in bodies]
+        result["time_to_target"] = [time_to_target(t, b, args.max_seconds) for b, t in zip(bodies, targets)]
+    if "bicycle" in only:
+        from mbptt_mjx.bench_bicycle import bench_rows as bicycle_rows
+
+        result["bicycle"] = bicycle_rows(device_name())
+    if "maze" in only:
+        from mbptt_mjx.maze.bench import bench_table
+
+        result["maze"] = bench_table(trials=args.maze_trials, episodes=args.maze_episodes)
+    text = json.dumps(result, indent=None if args.json else 2)
+    if args.out:
+        from mbptt_mjx.checkpoint import atomic_write_bytes
+
+        atomic_write_bytes(Path(args.out), (json.dumps(result, indent=2) + "\n").encode())
+    print(text)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
