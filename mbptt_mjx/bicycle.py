@@ -146,7 +146,7 @@ class BicycleTask(NamedTuple):
     goal: jax.Array  # (2,) m
     key: jax.Array  # (2,) uint32 raw key data for the lean noise
     start_distance: jax.Array  # () front tyre to goal at the start
-    reached: jax.Array  # () bool, front tyre came within goal_radius
+    reached: jax.Array  # () bool, front tyre came within goal_radius before the bike ever fell
     balanced: jax.Array  # () bool, |omega| never exceeded pi/15
     tanh_return: jax.Array  # () running sum of the tanh-wrapped reward (what fig. 4.5 plots)
     upright_steps: jax.Array  # () int32, steps taken before |omega| first exceeded pi/15
@@ -203,11 +203,11 @@ class BicycleEnv:
         view = self.body.bike(bstate)
         key = jax.random.key(0) if key is None else key
         dtype = view.omega.dtype
+        dist = jnp.sqrt(jnp.sum((goal - view.front) ** 2))
+        balanced = jnp.abs(view.omega) <= phys.FALLEN
         task = BicycleTask(
-            goal=goal, key=jax.random.key_data(key),
-            start_distance=jnp.sqrt(jnp.sum((goal - view.front) ** 2)),
-            reached=jnp.sqrt(jnp.sum((goal - view.front) ** 2)) <= self.cfg.goal_radius,
-            balanced=jnp.abs(view.omega) <= phys.FALLEN,
+            goal=goal, key=jax.random.key_data(key), start_distance=dist,
+            reached=(dist <= self.cfg.goal_radius) & balanced, balanced=balanced,
             tanh_return=jnp.zeros((), dtype),
             upright_steps=jnp.zeros((), jnp.int32),
         )
@@ -247,7 +247,7 @@ class BicycleEnv:
         new = replace(
             state, body=bstate, obs=self.observe(bike, task.goal), reward=reward, done=done, t=t,
             task=task._replace(
-                key=key, reached=task.reached | (dist <= c.goal_radius),
+                key=key, reached=task.reached | ((dist <= c.goal_radius) & balanced),
                 balanced=balanced, upright_steps=task.upright_steps + balanced.astype(jnp.int32),
                 tanh_return=task.tanh_return + tanh_reward),
         )
@@ -312,7 +312,7 @@ def evaluate(env: BicycleEnv, policy: Any, params: Any, keys: jax.Array, steps: 
     Returns arrays: balanced (never |omega| > pi/15), upright_steps (steps
     before that first happened), progress_ratio
     ((d_0 - d_T) / (v steps dt), at most 1), reached (front tyre within the goal
-    radius at some step), survival (steps before the episode ended), return,
+    radius at some step, before the bike ever fell), survival (steps before the episode ended), return,
     tanh_return.
     """
     from mbptt_mjx.bptt import rollout

@@ -264,8 +264,7 @@ def main(argv=None) -> int:
     fig_4_6(by_name, out / "fig4_6.png")
     tgt = {}
     for r in results:
-        if not VARIANTS[r["name"]][1]:  # the no-termination variants carry the targets
-            tgt[r["name"]] = targets(r, args)
+        tgt[r["name"]] = targets(r, args)
             print(f"[{r['name']}] targets: {json.dumps(tgt[r['name']])}", flush=True)
     md = table(results, tgt, args)
     (out / "table.md").write_text(md)

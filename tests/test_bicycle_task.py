@@ -110,6 +110,19 @@ def test_early_termination_freezes_the_episode():
     assert not bool(s2.task.balanced)
 
 
+def test_a_fallen_bike_does_not_count_as_reaching_the_goal():
+    _, env = make()  # omega clipped at pi/2: a fallen bike slides on
+    bike = phys.initial_state(P, omega=0.5)
+    s = env.reset_to(bike, bike.front + jnp.array([0.0, 0.5]))
+    for _ in range(30):
+        s = env.step(s, jnp.zeros(2))
+    assert not bool(s.task.reached) and int(s.task.upright_steps) == 0
+    s = env.reset_to(phys.initial_state(P), phys.initial_state(P).front + jnp.array([0.0, 0.5]))
+    for _ in range(30):
+        s = env.step(s, jnp.zeros(2))
+    assert bool(s.task.reached) and int(s.task.upright_steps) == 30
+
+
 def test_lean_noise_changes_the_ride_but_is_reproducible():
     _, env = make(lean_noise=0.02)
     _, quiet = make()
