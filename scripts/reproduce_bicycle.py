@@ -265,7 +265,7 @@ def main(argv=None) -> int:
     tgt = {}
     for r in results:
         tgt[r["name"]] = targets(r, args)
-            print(f"[{r['name']}] targets: {json.dumps(tgt[r['name']])}", flush=True)
+        print(f"[{r['name']}] targets: {json.dumps(tgt[r['name']])}", flush=True)
     md = table(results, tgt, args)
     (out / "table.md").write_text(md)
     ckpt.atomic_write_json(out / "results.json", {
