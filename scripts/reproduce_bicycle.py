@@ -92,13 +92,20 @@ def train_variant(name: str, args, out: Path) -> dict:
               f"survival {np.mean(curve['survival'][-1]):.0f}, balanced {np.mean(curve['balanced'][-1]):.2f} "
               f"({curve['wall_s'][-1]:.0f} s)", flush=True)
 
-    record(0, template.params)
+    resume = (run_dir / "checkpoints").exists()
+    previous = out / "results.json"
+    if resume and previous.exists():  # a finished or interrupted run: keep its curve, add new points
+        old = json.loads(previous.read_text()).get("curves", {}).get(name)
+        if old:
+            curve.update(old)
+    if not curve["iteration"]:
+        record(0, template.params)
 
     def callback(it, _hist):
         record(it, ckpt.load(ckpt.checkpoint_path(run_dir, it), template).params)
 
     ts, _ = trainer.fit(seeds, out_dir=run_dir, meta={"experiment": "bicycle", "config": exp.to_json()},
-                        progress=False, callback=callback, resume=(run_dir / "checkpoints").exists())
+                        progress=False, callback=callback, resume=resume)
     return {"name": name, "exp": exp, "trainer": trainer, "ts": ts, "curve": curve, "run_dir": str(run_dir)}
 
 
