@@ -52,6 +52,7 @@ def main() -> int:
         "episodes": args.episodes,
         "wall_iterations": args.wall_iterations,
         "lr": QConfig().lr,
+        "lr_final": QConfig().lr_final,
         "seed": args.seed,
         "wall_s": round(wall, 1),
         "cpu_count": os.cpu_count(),
@@ -64,17 +65,16 @@ def main() -> int:
     print(md)
 
     if not args.no_figures:
-        cfg = QConfig()
         for algo in ("q-memory", "q", "wall-follower"):
             for name, maze in MAZES.items():
                 # trial 0's seeds, as `mbptt maze show --trial 0`
                 if algo == "wall-follower":
                     s = _seed(args.seed, 0, 2, 0)
-                    Q = train(algo, maze, args.wall_iterations * 4, s, cfg)
+                    Q = train(algo, maze, args.wall_iterations * 4, s)
                     ev = evaluate(algo, maze, Q, seed=_seed(s, _maze_id(maze)))
                 else:
                     s = _seed(args.seed, _maze_id(maze), ("q-memory", "q").index(algo), 0)
-                    Q = train(algo, maze, args.episodes, s, cfg)
+                    Q = train(algo, maze, args.episodes, s)
                     ev = evaluate(algo, maze, Q, seed=s)
                 path = tour_path(ev)
                 title = f"{name}, {algo}: {ev.total} steps (per exit {ev.steps})"

@@ -172,9 +172,9 @@ def test_evaluation_counts_cap_for_unreached_exit():
 
 
 def test_memory_q_learns_optimal_tours_of_small_mazes():
-    for name, optimum in [("small_corridor", 4), ("long_corridor", 30), ("t_shaped", 16)]:
+    for name, optimum in [("small_corridor", 4), ("long_corridor", 30), ("t_shaped", 16), ("cross", 32)]:
         maze = MAZES[name]
-        Q = train_tabular(maze, True, 20_000, seed=1)
+        Q = train_tabular(maze, True, 10_000, seed=1)
         assert evaluate("q-memory", maze, Q).total == optimum, name
 
 

@@ -48,7 +48,7 @@ def test_table_markdown_beside_thesis(capsys):
 def test_show_text_and_png(capsys, tmp_path):
     assert main(["maze", "show", "--maze", "cross", "--algo", "q-memory", "--episodes", "5000"]) == 0
     out = capsys.readouterr().out
-    assert "#4*S*2#" in out and "accumulated steps 32" in out
+    assert "#4*S*2#" in out and "exits reached 4/4" in out
     png = tmp_path / "route.png"
     assert main(["maze", "show", "--maze", "t_shaped", "--algo", "q-memory", "--episodes", "3000", "--out", str(png)]) == 0
     assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"

@@ -6,7 +6,7 @@ import os
 import platform
 import time
 
-from .learn import QConfig
+from .learn import WALL_CONFIG, QConfig
 from .table import WALL_ITERATIONS, run_table
 
 
@@ -26,6 +26,8 @@ def bench_table(trials: int = 10, episodes: int = 100_000, processes: int | None
         "episodes": episodes,
         "wall_iterations": WALL_ITERATIONS,
         "lr": QConfig().lr,
+        "lr_final": QConfig().lr_final,
+        "wall_lr": WALL_CONFIG.lr,
         "processes": procs,
         "cpu_count": os.cpu_count(),
         "python": platform.python_version(),

@@ -50,14 +50,21 @@ class QConfig:
     """Hyper-parameters of the tabular learners (sec. 3.3 / appendix 1)."""
 
     lr: float = 0.1
-    """Learning rate alpha. The text (sec. 3.3) says 0.01, the appendix code 0.1;
-    0.1 is used (see docs/maze.md for the comparison)."""
+    """Learning rate alpha of the first episode. The text (sec. 3.3) says 0.01,
+    the appendix code 0.1 (see docs/maze.md for the comparison)."""
+    lr_final: float | None = 0.001
+    """The learning rate moves linearly from ``lr`` (first episode) to
+    ``lr_final`` (last episode); ``None`` keeps it constant, as the thesis does."""
     gamma: float = 0.9
     """Discount factor."""
     epsilon: float = 0.1
     """Exploration probability of the epsilon-greedy behaviour policy."""
     max_steps: int = MAX_STEPS
     """Step budget of one episode."""
+
+
+# The wall follower keeps appendix 1's constant rate (it does best with it).
+WALL_CONFIG = QConfig(lr=0.1, lr_final=None)
 
 
 @dataclass
@@ -114,9 +121,12 @@ def train_tabular(
     else:
         Q = np.asarray(q_init, dtype=np.float64).reshape(n_cells * per_cell, 4).tolist()
     R = REWARD
+    lr0, lr1 = lr, (lr if config.lr_final is None else config.lr_final)
     C = [0] * n_cells
     for ep in range(episodes):
         goal = exits[ep % n_exits]
+        if lr1 != lr0:
+            lr = lr0 + (lr1 - lr0) * ep / max(1, episodes - 1)
         if memory:
             C = [0] * n_cells
         cell = start
@@ -149,7 +159,7 @@ def train_tabular(
 
 
 def train_wall_follower(
-    episodes: int, seed: int, config: QConfig = QConfig(), maze: Maze = CROSS
+    episodes: int, seed: int, config: QConfig = WALL_CONFIG, maze: Maze = CROSS
 ) -> np.ndarray:
     """Train the wall-following Q-learner; returns Q of shape (2, 2, 2, 2, 4, 4).
 
@@ -168,8 +178,11 @@ def train_wall_follower(
     n_exits = len(exits)
     Q = [[0.0] * 4 for _ in range(16 * 4)]  # Q[wall code * 4 + previous action][a]
     R = REWARD
+    lr0, lr1 = lr, (lr if config.lr_final is None else config.lr_final)
     for ep in range(episodes):
         goal = exits[ep % n_exits]
+        if lr1 != lr0:
+            lr = lr0 + (lr1 - lr0) * ep / max(1, episodes - 1)
         cell = start
         q = Q[wcode[cell] * 4 + 0]  # previous action starts as North
         m = max(q)
@@ -195,14 +208,17 @@ def train_wall_follower(
     return np.array(Q, dtype=np.float64).reshape(2, 2, 2, 2, 4, 4)
 
 
-def train(algo: str, maze: Maze, episodes: int, seed: int, config: QConfig = QConfig()) -> np.ndarray:
-    """Train ``algo`` (one of :data:`ALGOS`); the wall follower ignores ``maze``."""
+def train(algo: str, maze: Maze, episodes: int, seed: int, config: QConfig | None = None) -> np.ndarray:
+    """Train ``algo`` (one of :data:`ALGOS`); the wall follower ignores ``maze``.
+
+    ``config`` defaults to ``QConfig()`` for the Q-learners, ``WALL_CONFIG`` for the wall follower.
+    """
     if algo == "q-memory":
-        return train_tabular(maze, True, episodes, seed, config)
+        return train_tabular(maze, True, episodes, seed, config or QConfig())
     if algo == "q":
-        return train_tabular(maze, False, episodes, seed, config)
+        return train_tabular(maze, False, episodes, seed, config or QConfig())
     if algo == "wall-follower":
-        return train_wall_follower(episodes, seed, config)
+        return train_wall_follower(episodes, seed, config or WALL_CONFIG)
     raise ValueError(f"unknown algorithm {algo!r}; expected one of {', '.join(ALGOS)}")
 
 
@@ -260,7 +276,9 @@ def train_reference(
     def s_of() -> tuple[int, ...]:
         return env.state() if memory else env.pos
 
-    for _ in range(episodes):
+    lr1 = config.lr if config.lr_final is None else config.lr_final
+    for ep in range(episodes):
+        lr = config.lr + (lr1 - config.lr) * ep / max(1, episodes - 1) if lr1 != config.lr else config.lr
         env.reset()
         s = s_of()
         done = False
@@ -272,6 +290,6 @@ def train_reference(
             pos, r, done, _ = env.step(a)  # C updated inside (eq. 3.5)
             s2 = s_of()
             target = r if pos == env.exit else r + config.gamma * Q[s2].max()
-            Q[s + (a,)] += config.lr * (target - Q[s + (a,)])  # eq. 3.10
+            Q[s + (a,)] += lr * (target - Q[s + (a,)])  # eq. 3.10
             s = s2
     return Q

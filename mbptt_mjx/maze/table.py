@@ -23,7 +23,7 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 
 import numpy as np
 
-from .learn import ALGOS, QConfig, evaluate, train_tabular, train_wall_follower
+from .learn import ALGOS, WALL_CONFIG, QConfig, evaluate, train_tabular, train_wall_follower
 from .mazes import MAZES, Maze
 from .tour import optimal_tour
 
@@ -86,8 +86,12 @@ def run_table(
     processes: int | None = None,
     config: QConfig = QConfig(),
     progress: bool = True,
+    wall_config: QConfig = WALL_CONFIG,
 ) -> dict[str, dict[str, dict]]:
-    """Run the table; returns ``{maze: {algo: {mean, stderr, trials, totals}}}``."""
+    """Run the table; returns ``{maze: {algo: {mean, stderr, trials, totals}}}``.
+
+    ``config`` is for ``q``/``q-memory``, ``wall_config`` for the wall follower.
+    """
     mazes = list(MAZES.values()) if mazes is None else list(mazes)
     algos = list(ALGOS) if algos is None else list(algos)
     for a in algos:
@@ -96,7 +100,7 @@ def run_table(
     jobs = []  # (cost estimate, fn, args)
     for algo in algos:
         if algo == "wall-follower":
-            jobs += [(wall_iterations * 4, _wall_job, (mazes, t, wall_iterations, seed, config)) for t in range(trials)]
+            jobs += [(wall_iterations * 4, _wall_job, (mazes, t, wall_iterations, seed, wall_config)) for t in range(trials)]
             continue
         for maze in mazes:
             cost = episodes * maze.open_cells * (3 if algo == "q" else 1)
