@@ -2,7 +2,7 @@
 finite-difference gradients through `mjx.step`, and a short training run.
 
 Runs in float64 (tests/conftest.py). Compilation dominates the run time, so
-the bodies and compiled rollouts are module-scoped and horizons are short.
+the default body is module-scoped, every check is jitted, horizons are short.
 """
 
 import jax
@@ -15,7 +15,7 @@ from mujoco import mjx
 
 from mbptt_mjx.bptt import TrainConfig, Trainer, episode_return, rollout
 from mbptt_mjx.envs.organism import AnalyticBody, OrganismEnv, OrganismTaskConfig
-from mbptt_mjx.envs.organism_mjx import MODEL_PATH, MJXBody
+from mbptt_mjx.envs.organism_mjx import MODEL_PATH, MJXBody, scene_model
 from mbptt_mjx.organism import OrganismConfig, make_body, make_env
 from mbptt_mjx.policy import ActorConfig, apply_actor, init_actor
 
@@ -63,6 +63,14 @@ def test_model_is_named_contact_free_and_uses_jax_impl(stiff):
     d = jax.jit(mjx.step)(stiff.model, mjx.make_data(stiff.model))
     assert d._impl.efc_J.shape[0] == 0  # no constraint rows: the solver is skipped
     assert int(d._impl.ncon) == 0
+
+
+def test_scene_model_places_food_and_trail_without_touching_the_physics(stiff):
+    m = scene_model(stiff.mj_model, (1.5, -2.0), np.arange(20.0).reshape(10, 2))
+    np.testing.assert_allclose(m.geom_pos[m.geom("food").id, :2], (1.5, -2.0))
+    np.testing.assert_allclose(m.geom_pos[m.geom("trail7").id, :2], (18.0, 19.0))  # the latest position
+    np.testing.assert_allclose(m.geom_pos[m.geom("trail0").id, :2], (4.0, 5.0))
+    assert stiff.mj_model.geom_pos[stiff.mj_model.geom("food").id, 0] == 0.0
 
 
 def test_make_body_builds_the_default_stiff_body():

@@ -94,6 +94,23 @@ def _position_dependence(m: mujoco.MjModel) -> str:
     return ""
 
 
+def scene_model(m: mujoco.MjModel, food_xy, trail_xy=()) -> mujoco.MjModel:
+    """A copy of `m` for rendering: the food disc at `food_xy`, the trail markers
+    at the last positions of `trail_xy` ((n, 2); unused markers stay hidden below
+    the floor). Visual only: the physics model is untouched."""
+    import copy
+
+    import numpy as np
+
+    m = copy.deepcopy(m)
+    m.geom_pos[m.geom("food").id, :2] = np.asarray(food_xy, float)[:2]
+    markers = [i for i in range(m.ngeom) if m.geom(i).name.startswith("trail")]
+    trail = np.asarray(trail_xy, float).reshape(-1, 2)[-len(markers):]
+    for gid, xy in zip(markers, trail):
+        m.geom_pos[gid] = (xy[0], xy[1], 0.03)
+    return m
+
+
 class MJXBody:
     """Point-mass organism body on MJX (see module docstring); the OrganismEnv body protocol.
 
