@@ -85,6 +85,13 @@ def main(argv: list[str] | None = None) -> int:
         p.error(f"unknown section(s) {bad}; choose from {SECTIONS}")
 
     result: dict = {"python": sys.version.split()[0], "started": time.strftime("%Y-%m-%dT%H:%M:%S")}
+
+    def checkpoint_partial() -> None:  # a killed run keeps the sections it finished
+        if args.out:
+            from mbptt_mjx.checkpoint import atomic_write_json
+
+            atomic_write_json(args.out, result)
+
     if set(only) & {"organism", "time_to_target", "bicycle"}:
         import jax
 
@@ -94,24 +101,23 @@ def main(argv: list[str] | None = None) -> int:
 
         result["organism"] = bench_rows(device_name(), tuple(int(b) for b in args.batches.split(",")),
                                         bodies=tuple(args.bodies.split(",")))
+        checkpoint_partial()
     if "time_to_target" in only:
         bodies = args.bodies.split(",")
         targets = args.target or [23.88 if b == "analytic" else 23.0 for b in bodies]
         result["time_to_target"] = [time_to_target(t, b, args.max_seconds) for b, t in zip(bodies, targets)]
+        checkpoint_partial()
     if "bicycle" in only:
         from mbptt_mjx.bench_bicycle import bench_rows as bicycle_rows
 
         result["bicycle"] = bicycle_rows(device_name())
+        checkpoint_partial()
     if "maze" in only:
         from mbptt_mjx.maze.bench import bench_table
 
         result["maze"] = bench_table(trials=args.maze_trials, episodes=args.maze_episodes)
-    text = json.dumps(result, indent=None if args.json else 2)
-    if args.out:
-        from mbptt_mjx.checkpoint import atomic_write_bytes
-
-        atomic_write_bytes(Path(args.out), (json.dumps(result, indent=2) + "\n").encode())
-    print(text)
+    checkpoint_partial()
+    print(json.dumps(result, indent=None if args.json else 2))
     return 0
 
 

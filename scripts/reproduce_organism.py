@@ -28,6 +28,9 @@ ROWS = {
     "poe_none": (["--memory", "none"], 10.76, "POE, sensor, no memory (table 6.1, fig 5.6)"),
     "poe_identity": (["--memory", "identity"], 17.35, "POE, identity memory (table 6.1)"),
     "poe_mgu": (["--memory", "mgu"], 22.74, "POE, MGU (fig 5.4: ~22.5; table 6.1: 22.74)"),
+    "poe_mgu_thesis": (["--memory", "mgu", "--no-shortcuts", "--sensor-gain", "1", "--lr", "1e-3",
+                        "--schedule", "constant", "--grad-clip", "0", "--batch-size", "100", "--iterations", "10000"],
+                       22.74, "POE, MGU, the thesis's actor and optimiser (10,000 iterations)"),
     "poe_gru": (["--memory", "gru"], None, "POE, GRU"),
     "poe_lstm": (["--memory", "lstm"], 23.88, "POE, full LSTM (table 6.1)"),
     "poe_caru": (["--memory", "caru"], 19.56, "POE, CARU (table 6.1)"),
@@ -67,7 +70,7 @@ def main(argv: list[str] | None = None) -> int:
         d = out / "runs" / row
         cmd = [*mbptt, "train", "--body", args.body, *ROWS[row][0], "--seeds", str(args.seeds),
                "--out", str(d), "--no-progress", *args.extra.split()]
-        if args.iterations:
+        if args.iterations and "--iterations" not in cmd:
             cmd += ["--iterations", str(args.iterations)]
         if (d / "checkpoints").is_dir():
             cmd.append("--resume")
@@ -135,9 +138,15 @@ def write_report(out: Path, rows: list[str], results: dict, args) -> None:
                 c[ROWS[n][2].split(" (")[0]] = (m["iteration"], m["validation_reward"])
         return c
 
+    try:
+        import matplotlib  # noqa: F401
+    except ImportError:
+        print("matplotlib is not installed: figures skipped (run again with --report-only)", file=sys.stderr)
+        print((out / "table.md").read_text())
+        return
     figs = {
         "fig4_3_fixed.png": (["fixed_none"], "Fixed food (fig. 4.3)"),
-        "fig5_4_poe_mgu.png": (["poe_mgu"], "POE with MGU memory (fig. 5.4)"),
+        "fig5_4_poe_mgu.png": (["poe_mgu", "poe_mgu_thesis"], "POE with MGU memory (fig. 5.4)"),
         "fig5_6_ablation.png": (["poe_mgu", "poe_none", "poe_nosensor_none", "poe_nosensor_mgu"], "Ablation (fig. 5.6)"),
         "table6_1_memory.png": (["poe_none", "poe_identity", "poe_mgu", "poe_gru", "poe_lstm", "poe_caru"],
                                 "Memory types (table 6.1)"),

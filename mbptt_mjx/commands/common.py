@@ -28,44 +28,27 @@ class HelpFormatter(argparse.ArgumentDefaultsHelpFormatter):
         return super()._get_help_string(action)
 
 
-def positive_int(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {text!r}") from None
-    if v <= 0:
-        raise argparse.ArgumentTypeError(f"expected a positive integer, got {v}")
-    return v
+def _number_type(parse: Callable[[str], Any], ok: Callable[[Any], bool], what: str) -> Callable[[str], Any]:
+    """An argparse `type` that parses a number and names the bad value and what is allowed."""
+
+    def convert(text: str):
+        try:
+            v = parse(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"expected {what}, got {text!r}") from None
+        if not ok(v):
+            raise argparse.ArgumentTypeError(f"expected {what}, got {v}")
+        return v
+
+    convert.__name__ = what.replace(" ", "_")  # argparse names the type in its messages
+    return convert
 
 
-def nonneg_int(text: str) -> int:
-    try:
-        v = int(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {text!r}") from None
-    if v < 0:
-        raise argparse.ArgumentTypeError(f"expected an integer >= 0, got {v}")
-    return v
-
-
-def positive_float(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a positive number, got {text!r}") from None
-    if not (v > 0 and math.isfinite(v)):
-        raise argparse.ArgumentTypeError(f"expected a positive number, got {text}")
-    return v
-
-
-def finite_float(text: str) -> float:
-    try:
-        v = float(text)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, got {text!r}") from None
-    if not math.isfinite(v):
-        raise argparse.ArgumentTypeError(f"expected a finite number, got {text}")
-    return v
+positive_int = _number_type(int, lambda v: v > 0, "a positive integer")
+nonneg_int = _number_type(int, lambda v: v >= 0, "an integer >= 0")
+positive_float = _number_type(float, lambda v: v > 0 and math.isfinite(v), "a positive number")
+nonneg_float = _number_type(float, lambda v: v >= 0 and math.isfinite(v), "a number >= 0")
+finite_float = _number_type(float, math.isfinite, "a finite number")
 
 
 def add_train_options(p: argparse.ArgumentParser, *, default_out: str) -> None:
@@ -77,7 +60,7 @@ def add_train_options(p: argparse.ArgumentParser, *, default_out: str) -> None:
     g.add_argument("--optimizer", choices=["adam", "adamw", "sgd"], help="optax optimizer (default: adam)")
     g.add_argument("--schedule", choices=["constant", "cosine"], help="learning-rate schedule")
     g.add_argument("--warmup", type=nonneg_int, help="linear learning-rate warm-up iterations")
-    g.add_argument("--grad-clip", type=positive_float, help="clip the gradient's global norm to this value")
+    g.add_argument("--grad-clip", type=nonneg_float, help="clip the gradient's global norm to this value (0: no clipping)")
     g.add_argument("--eval-every", type=positive_int, help="iterations between validations/checkpoints")
     g.add_argument("--val-episodes", type=positive_int, help="size of the fixed validation set")
     g.add_argument("--devices", type=positive_int,
@@ -99,6 +82,8 @@ TRAIN_FIELDS = ("iterations", "batch_size", "lr", "optimizer", "schedule", "warm
 def train_config(args: argparse.Namespace, defaults: Any) -> Any:
     """`defaults` (a TrainConfig) overridden by the options the user gave."""
     changes = {f: getattr(args, f) for f in TRAIN_FIELDS if getattr(args, f, None) is not None}
+    if changes.get("grad_clip") == 0:
+        changes["grad_clip"] = None  # --grad-clip 0: no clipping
     try:
         return dataclasses.replace(defaults, **changes)
     except ValueError as e:
