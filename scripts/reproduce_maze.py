@@ -13,9 +13,11 @@ import argparse
 import json
 import os
 import time
+from dataclasses import asdict
 from pathlib import Path
 
-from mbptt_mjx.maze import MAZES, QConfig, best_greedy_tour, evaluate, optimal_tour, train
+from mbptt_mjx.maze import MAZES, best_greedy_tour, evaluate, optimal_tour, train
+from mbptt_mjx.maze.learn import DEFAULT_CONFIGS
 from mbptt_mjx.maze.render import render_text, save_figure, tour_path
 from mbptt_mjx.maze.table import THESIS, WALL_ITERATIONS, _maze_id, _seed, markdown_table, run_table
 
@@ -51,8 +53,7 @@ def main() -> int:
         "trials": args.trials,
         "episodes": args.episodes,
         "wall_iterations": args.wall_iterations,
-        "lr": QConfig().lr,
-        "lr_final": QConfig().lr_final,
+        "configs": {a: asdict(c) for a, c in DEFAULT_CONFIGS.items()},
         "seed": args.seed,
         "wall_s": round(wall, 1),
         "cpu_count": os.cpu_count(),

@@ -5,8 +5,9 @@ from __future__ import annotations
 import os
 import platform
 import time
+from dataclasses import asdict
 
-from .learn import WALL_CONFIG, QConfig
+from .learn import DEFAULT_CONFIGS
 from .table import WALL_ITERATIONS, run_table
 
 
@@ -25,9 +26,7 @@ def bench_table(trials: int = 10, episodes: int = 100_000, processes: int | None
         "trials": trials,
         "episodes": episodes,
         "wall_iterations": WALL_ITERATIONS,
-        "lr": QConfig().lr,
-        "lr_final": QConfig().lr_final,
-        "wall_lr": WALL_CONFIG.lr,
+        "configs": {a: asdict(c) for a, c in DEFAULT_CONFIGS.items()},
         "processes": procs,
         "cpu_count": os.cpu_count(),
         "python": platform.python_version(),

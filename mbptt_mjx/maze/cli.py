@@ -7,7 +7,7 @@ import json
 import sys
 from pathlib import Path
 
-from .learn import ALGOS, WALL_CONFIG, QConfig, evaluate, train_tabular, train_wall_follower
+from .learn import ALGOS, DEFAULT_CONFIGS, QConfig, evaluate, train_tabular, train_wall_follower
 from .mazes import MAZES, Maze, MazeFormatError, load_maze
 from .table import THESIS, WALL_ITERATIONS, _maze_id, _seed, markdown_table, run_table
 
@@ -53,23 +53,22 @@ def _positive(name: str, value: int) -> None:
         raise _error(f"{name} must be a positive integer, got {value}")
 
 
-def _config(args) -> QConfig:
-    if not 0.0 < args.lr <= 1.0:
-        raise _error(f"--lr must be in (0, 1], got {args.lr}")
+def _config(args, algo: str) -> QConfig:
+    """``DEFAULT_CONFIGS[algo]`` with the options the user gave."""
+    base = DEFAULT_CONFIGS[algo]
+    lr = base.lr if args.lr is None else args.lr
+    if not 0.0 < lr <= 1.0:
+        raise _error(f"--lr must be in (0, 1], got {lr}")
+    final = base.lr_final
+    if args.lr_final is not None:
+        final = None if args.lr_final.lower() == "none" else _float("--lr-final", args.lr_final)
+        if final is not None and not 0.0 <= final <= 1.0:
+            raise _error(f"--lr-final must be in [0, 1] or 'none', got {final}")
     if not 0.0 < args.gamma <= 1.0:
         raise _error(f"--gamma must be in (0, 1], got {args.gamma}")
     if not 0.0 <= args.epsilon <= 1.0:
         raise _error(f"--epsilon must be in [0, 1], got {args.epsilon}")
-    final = None if args.lr_final.lower() == "none" else _float("--lr-final", args.lr_final)
-    if final is not None and not 0.0 <= final <= 1.0:
-        raise _error(f"--lr-final must be in [0, 1] or 'none', got {final}")
-    return QConfig(lr=args.lr, lr_final=final, gamma=args.gamma, epsilon=args.epsilon)
-
-
-def _wall_config(args) -> QConfig:
-    if not 0.0 < args.wall_lr <= 1.0:
-        raise _error(f"--wall-lr must be in (0, 1], got {args.wall_lr}")
-    return QConfig(lr=args.wall_lr, lr_final=None, gamma=args.gamma, epsilon=args.epsilon)
+    return QConfig(lr=lr, lr_final=final, gamma=args.gamma, epsilon=args.epsilon)
 
 
 def _float(name: str, text: str) -> float:
@@ -115,9 +114,8 @@ def cmd_table(args) -> int:
         wall_iterations=args.wall_iterations,
         seed=args.seed,
         processes=args.processes,
-        config=_config(args),
+        configs={a: _config(args, a) for a in ALGOS},
         progress=not args.no_progress,
-        wall_config=_wall_config(args),
     )
     if args.json:
         slim = {m: {a: {k: r[k] for k in ("mean", "stderr", "trials")} for a, r in per.items()} for m, per in result.items()}
@@ -139,7 +137,7 @@ def cmd_show(args) -> int:
         raise _error(f"--trial must be >= 0, got {args.trial}")
     if args.out is not None and Path(args.out).suffix.lower() not in (".png", ".pdf", ".svg"):
         raise _error(f"--out {args.out!r}: the file name must end in .png, .pdf or .svg")
-    config = _wall_config(args) if args.algo == "wall-follower" else _config(args)
+    config = _config(args, args.algo)
     print(f"training {args.algo} ...", file=sys.stderr)
     # same seeds as `mbptt maze table` trial number --trial
     if args.algo == "wall-follower":
@@ -196,19 +194,16 @@ def register(subparsers) -> None:
         )
         q.add_argument("--seed", type=int, default=0, help="base random seed (default 0)")
         q.add_argument(
-            "--lr", type=float, default=QConfig.lr, help=f"Q-learning rate at the first episode (default {QConfig.lr})"
+            "--lr",
+            type=float,
+            default=None,
+            help="learning rate (at the first episode); default 0.1 for every algorithm",
         )
         q.add_argument(
             "--lr-final",
-            default=str(QConfig.lr_final),
-            help=f"Q-learning rate at the last episode, linear in between (default {QConfig.lr_final}); "
-            "'none' keeps --lr constant as the thesis does",
-        )
-        q.add_argument(
-            "--wall-lr",
-            type=float,
-            default=WALL_CONFIG.lr,
-            help=f"wall follower: constant learning rate (default {WALL_CONFIG.lr}, appendix 1)",
+            default=None,
+            help="learning rate at the last episode, linear in between, or 'none' for a constant --lr; "
+            "default 0.001 for q-memory, none (constant) for q and wall-follower",
         )
         q.add_argument("--gamma", type=float, default=QConfig.gamma, help=f"discount factor (default {QConfig.gamma})")
         q.add_argument(

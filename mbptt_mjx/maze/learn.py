@@ -65,6 +65,12 @@ class QConfig:
 
 # The wall follower keeps appendix 1's constant rate (it does best with it).
 WALL_CONFIG = QConfig(lr=0.1, lr_final=None)
+# Plain Q-learning cannot express a multi-exit tour whatever the rate; a
+# constant 0.1 keeps its training episodes short (a decaying rate makes them
+# run to the cap and the full table slower than its 20-minute budget).
+PLAIN_CONFIG = QConfig(lr=0.1, lr_final=None)
+# Defaults per algorithm (docs/maze.md, "Learning rate").
+DEFAULT_CONFIGS = {"q-memory": QConfig(), "q": PLAIN_CONFIG, "wall-follower": WALL_CONFIG}
 
 
 @dataclass
@@ -211,14 +217,14 @@ def train_wall_follower(
 def train(algo: str, maze: Maze, episodes: int, seed: int, config: QConfig | None = None) -> np.ndarray:
     """Train ``algo`` (one of :data:`ALGOS`); the wall follower ignores ``maze``.
 
-    ``config`` defaults to ``QConfig()`` for the Q-learners, ``WALL_CONFIG`` for the wall follower.
+    ``config`` defaults to ``DEFAULT_CONFIGS[algo]``.
     """
     if algo == "q-memory":
-        return train_tabular(maze, True, episodes, seed, config or QConfig())
+        return train_tabular(maze, True, episodes, seed, config or DEFAULT_CONFIGS[algo])
     if algo == "q":
-        return train_tabular(maze, False, episodes, seed, config or QConfig())
+        return train_tabular(maze, False, episodes, seed, config or DEFAULT_CONFIGS[algo])
     if algo == "wall-follower":
-        return train_wall_follower(episodes, seed, config or WALL_CONFIG)
+        return train_wall_follower(episodes, seed, config or DEFAULT_CONFIGS[algo])
     raise ValueError(f"unknown algorithm {algo!r}; expected one of {', '.join(ALGOS)}")
 
 

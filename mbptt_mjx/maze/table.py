@@ -23,7 +23,7 @@ from concurrent.futures import ProcessPoolExecutor, as_completed
 
 import numpy as np
 
-from .learn import ALGOS, WALL_CONFIG, QConfig, evaluate, train_tabular, train_wall_follower
+from .learn import ALGOS, DEFAULT_CONFIGS, QConfig, evaluate, train_tabular, train_wall_follower
 from .mazes import MAZES, Maze
 from .tour import optimal_tour
 
@@ -84,14 +84,15 @@ def run_table(
     wall_iterations: int = WALL_ITERATIONS,
     seed: int = 0,
     processes: int | None = None,
-    config: QConfig = QConfig(),
+    configs: dict[str, QConfig] | None = None,
     progress: bool = True,
-    wall_config: QConfig = WALL_CONFIG,
 ) -> dict[str, dict[str, dict]]:
     """Run the table; returns ``{maze: {algo: {mean, stderr, trials, totals}}}``.
 
-    ``config`` is for ``q``/``q-memory``, ``wall_config`` for the wall follower.
+    ``configs`` maps an algorithm to its hyper-parameters; missing ones take
+    ``DEFAULT_CONFIGS``.
     """
+    configs = {**DEFAULT_CONFIGS, **(configs or {})}
     mazes = list(MAZES.values()) if mazes is None else list(mazes)
     algos = list(ALGOS) if algos is None else list(algos)
     for a in algos:
@@ -100,11 +101,11 @@ def run_table(
     jobs = []  # (cost estimate, fn, args)
     for algo in algos:
         if algo == "wall-follower":
-            jobs += [(wall_iterations * 4, _wall_job, (mazes, t, wall_iterations, seed, wall_config)) for t in range(trials)]
+            jobs += [(wall_iterations * 4, _wall_job, (mazes, t, wall_iterations, seed, configs[algo])) for t in range(trials)]
             continue
         for maze in mazes:
             cost = episodes * maze.open_cells * (3 if algo == "q" else 1)
-            jobs += [(cost, _tabular_job, (maze, algo, t, episodes, seed, config)) for t in range(trials)]
+            jobs += [(cost, _tabular_job, (maze, algo, t, episodes, seed, configs[algo])) for t in range(trials)]
     jobs.sort(key=lambda j: -j[0])  # longest first balances the pool
     processes = processes or os.cpu_count() or 1
     bar = None
