@@ -105,24 +105,29 @@ def write_report(out: Path, rows: list[str], results: dict, args) -> None:
 
     from mbptt_mjx import plots
 
-    lines = [f"| row | thesis | ours: final validation (mean ± 95% CI over seeds) | fresh eval | best seed | seeds |",
-             "|---|---|---|---|---|---|"]
+    lines = ["| row | thesis | ours: final validation (mean ± 95% CI over seeds) | fresh eval | omniscient on that sample "
+             "| best seed | seeds | iterations |",
+             "|---|---|---|---|---|---|---|---|"]
     table = {}
     for row in rows:
         r = results[row]
         label, thesis = ROWS[row][2], ROWS[row][1]
         if "error" in r:
-            lines.append(f"| {label} | {thesis or '—'} | {r['error']} | | | |")
+            lines.append(f"| {label} | {thesis or '—'} | {r['error']} | | | | | |")
             continue
         per_seed = np.asarray(r["metrics"]["per_seed_final_validation_reward"])
         mean, half = plots.mean_ci95(per_seed[None, :], axis=1)
         ev = r["eval"]
+        its = r["metrics"]["curve"]["iteration"][-1]
+        thesis_s = f"{thesis}" if thesis is not None else "—"
+        ev_s = f"{ev['mean_reward']:.2f} ± {ev['stderr']:.2f}" if ev else "—"
+        bound_s = f"{ev['omniscient_mean']:.2f}" if ev else "—"
         table[row] = {"label": label, "thesis": thesis, "validation_mean": float(mean[0]),
                       "validation_ci95": float(half[0]), "per_seed": per_seed.tolist(),
-                      "eval_mean": ev and ev["mean_reward"], "eval_stderr": ev and ev["stderr"]}
-        lines.append(f"| {label} | {thesis if thesis is not None else '—'} | {mean[0]:.2f} ± {half[0]:.2f} | "
-                     f"{ev['mean_reward']:.2f} ± {ev['stderr']:.2f} | {per_seed.max():.2f} | {len(per_seed)} |"
-                     if ev else f"| {label} | {thesis} | {mean[0]:.2f} ± {half[0]:.2f} | — | {per_seed.max():.2f} | {len(per_seed)} |")
+                      "eval_mean": ev and ev["mean_reward"], "eval_stderr": ev and ev["stderr"],
+                      "eval_omniscient": ev and ev["omniscient_mean"], "iterations": its}
+        lines.append(f"| {label} | {thesis_s} | {mean[0]:.2f} ± {half[0]:.2f} | {ev_s} | {bound_s} | {per_seed.max():.2f} | "
+                     f"{len(per_seed)} | {its} |")
     lines.append("")
     lines.append(f"Omniscient upper bound (POE and fixed food): {BOUND}. Standing still on POE: 10.733.")
     lines.append(f"Body: {args.body}; validation: the fixed 10,000-episode set; fresh eval: "

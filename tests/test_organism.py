@@ -139,3 +139,21 @@ def test_bad_configs_are_refused():
         OrganismConfig(memory="rnn")
     with pytest.raises(ValueError, match="lr must be a positive number"):
         TrainConfig(lr=-1.0)
+
+
+def test_omniscient_bound_is_25_21_and_no_policy_beats_it_per_episode(mgu_setup):
+    from mbptt_mjx.envs.organism import omniscient_return
+
+    env, params, policy = mgu_setup
+    cfg = env.cfg
+    states = jax.vmap(env.reset)(jax.random.split(jax.random.key(11), 20_000))
+    pos0 = jax.vmap(env.position)(states)
+    bound = np.asarray(jax.vmap(lambda p, f: omniscient_return(cfg, p, f))(pos0, states.task))
+    se = bound.std(ddof=1) / np.sqrt(bound.size)
+    # 25.2119 +- 0.0024 over 2,000,000 samples (DESIGN.md: 25.21); z averages to 0
+    assert abs(bound.mean() - 25.212) < 4 * se + 0.003, (bound.mean(), se)
+    # per episode, neither standing still nor a random actor scores above it
+    ret = np.asarray(jax.vmap(lambda s: rollout(env, policy, params, s, cfg.horizon)[1].reward.sum())(states))
+    still = np.asarray(jax.vmap(lambda s: rollout(env, lambda p, o: jnp.zeros(env.action_size), None, s,
+                                                  cfg.horizon)[1].reward.sum())(states))
+    assert np.all(ret <= bound + 1e-9) and np.all(still <= bound + 1e-9)

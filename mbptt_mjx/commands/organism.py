@@ -124,9 +124,14 @@ def evaluate(trainer, ts, episodes: int, seed: int) -> dict:
     import jax
     import numpy as np
 
+    from mbptt_mjx.envs.organism import omniscient_return
+
     states = trainer.batch_states(jax.random.key(seed), episodes)
     rets = np.asarray(jax.jit(jax.vmap(lambda p: trainer.returns(p, states)[0]))(ts.params))  # (K, N)
     per_episode = rets.mean(axis=0)  # average over seeds: the sample noise of the mean
+    task = trainer.env.cfg
+    pos0 = jax.vmap(trainer.env.position)(states)
+    bound = np.asarray(jax.jit(jax.vmap(lambda p, f: omniscient_return(task, p, f)))(pos0, states.task))
     return {
         "mean_reward": float(rets.mean()),
         "per_seed": [float(x) for x in rets.mean(axis=1)],
@@ -134,6 +139,9 @@ def evaluate(trainer, ts, episodes: int, seed: int) -> dict:
         "stderr": float(per_episode.std(ddof=1) / np.sqrt(episodes)),
         "episodes": episodes,
         "seed": seed,
+        # the omniscient organism on the same episodes: no policy can score above it
+        "omniscient_mean": float(bound.mean()),
+        "fraction_of_omniscient": float(rets.mean() / bound.mean()),
     }
 
 

@@ -160,3 +160,18 @@ def stand_still_return(cfg: OrganismTaskConfig = OrganismTaskConfig()) -> float:
     r, s = cfg.food_range, cfg.length_scale
     one_d = math.sqrt(math.pi * s) / (2 * r) * math.erf(r / math.sqrt(s))
     return cfg.horizon * one_d**2
+
+
+def omniscient_return(cfg: OrganismTaskConfig, pos: jax.Array, food: Food, max_speed: float = 0.2) -> jax.Array:
+    """Return of the omniscient organism (knows the food, moves straight to it at
+    `max_speed`, then stays) from one start: the upper bound of every policy on
+    that very episode (DESIGN.md: 25.21 on average)."""
+
+    def step(p, _):
+        delta = food.xy - p
+        dist = jnp.sqrt(jnp.sum(delta**2) + 1e-30)
+        p = p + delta * jnp.minimum(dist, max_speed) / dist
+        return p, food_density(cfg, food, p)
+
+    _, rewards = jax.lax.scan(step, pos, None, length=cfg.horizon)
+    return jnp.sum(rewards)
