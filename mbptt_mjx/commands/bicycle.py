@@ -30,19 +30,12 @@ def _angle(text: str) -> float:
     return v
 
 
-def _nonneg_float(text: str) -> float:
-    v = common.finite_float(text)
-    if v < 0:
-        raise argparse.ArgumentTypeError(f"expected a number >= 0, got {v}")
-    return v
-
-
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("bicycle", help="the Randløv bicycle (thesis ch. 4.3, appendix 2)",
                        description="Balance the Randløv & Alstrøm (1998) bicycle and ride it to a goal by BPTT.")
     bsub = p.add_subparsers(dest="command", metavar="{simulate,train,eval}")
     bsub.required = True
-    fmt = argparse.ArgumentDefaultsHelpFormatter
+    fmt = common.HelpFormatter
 
     s = bsub.add_parser("simulate", formatter_class=fmt, help="open-loop ride with constant torque and lean",
                         description="Open-loop ride of the original model (no omega clip, no noise) from the "
@@ -74,7 +67,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     e.add_argument("--goal-radius", type=common.positive_float, help="m, reached within this radius (default 1)")
     e.add_argument("--goal-angle", type=_angle, help="degrees off the initial heading (default: the training task's)")
     e.add_argument("--steps", type=common.positive_int, help="steps per ride (default: the training horizon)")
-    e.add_argument("--lean-noise", type=_nonneg_float, help="m, uniform noise on d (default: the training task's)")
+    e.add_argument("--lean-noise", type=common.nonneg_float, help="m, uniform noise on d (default: the training task's)")
     e.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     e.set_defaults(func=cmd_eval)
 
@@ -98,7 +91,7 @@ def add_task_options(p: argparse.ArgumentParser) -> None:
     g.add_argument("--goal-angle", type=_angle, default=90.0, help="goal up to this many degrees off the heading")
     g.add_argument("--goal-radius", type=common.positive_float, default=1.0, help="m, counted as reached within it")
     g.add_argument("--steps", type=common.positive_int, default=1000, help="steps per training ride (0.01 s each)")
-    g.add_argument("--lean-noise", type=_nonneg_float, default=0.0, help="m, uniform noise on d (Randløv: 0.02)")
+    g.add_argument("--lean-noise", type=common.nonneg_float, default=0.0, help="m, uniform noise on d (Randløv: 0.02)")
 
 
 def _check_model(name: str) -> None:
@@ -176,6 +169,7 @@ def cmd_train(args: argparse.Namespace) -> int:
     from mbptt_mjx.bicycle import default_train_config, make_env
     from mbptt_mjx.bptt import Trainer
 
+    common.init_distributed(args)
     exp = experiment_config(args)
     cfg = common.train_config(args, default_train_config(exp))
     if args.truncate is not None:
