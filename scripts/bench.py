@@ -48,10 +48,14 @@ def time_to_target(target: float, body: str, max_seconds: float) -> dict:
     cfg = default_train_config(exp)
     cfg = dataclasses.replace(cfg, eval_every=min(cfg.eval_every, 250))
     trainer = Trainer(make_env(exp), exp.actor, cfg)
-    reached = {}
+    reached, best = {}, {"value": float("-inf"), "iteration": 0}
 
     def cb(it, hist):
-        if "s" not in reached and hist.validation_reward[-1][0] >= target:
+        v = hist.validation_reward[-1][0]
+        best.update(last_iteration=it, last_value=v, elapsed_s=time.perf_counter() - t0)
+        if v > best["value"]:
+            best.update(value=v, iteration=it)
+        if "s" not in reached and v >= target:
             reached.update(s=time.perf_counter() - t0, it=it)
         if time.perf_counter() - t0 > max_seconds:
             raise TimeoutError
@@ -62,7 +66,9 @@ def time_to_target(target: float, body: str, max_seconds: float) -> dict:
         pass
     return {"body": body, "target": target, "device": device_name(),
             "seconds": reached.get("s"), "iteration": reached.get("it"),
-            "gave_up_after_s": None if reached else max_seconds,
+            "gave_up_after_s": None if reached else best.get("elapsed_s"),
+            "best_validation": best["value"], "best_at_iteration": best["iteration"],
+            "last_iteration": best.get("last_iteration"),
             "validation_episodes": cfg.val_episodes, "eval_every": cfg.eval_every}
 
 

@@ -31,13 +31,19 @@ so MJX has no contacts and the constraint solver never runs.
 
 from __future__ import annotations
 
+import contextlib
+import sys
 from pathlib import Path
 from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
 import mujoco
-from mujoco import mjx
+
+with contextlib.redirect_stdout(sys.stderr):
+    # mujoco.mjx prints "Failed to import warp" on stdout when Warp is absent
+    # (we use the JAX implementation); keep stdout for `--json` output.
+    from mujoco import mjx
 
 from mbptt_mjx.envs.base import safe_norm
 
