@@ -55,17 +55,20 @@ def test_eval_prints_one_json_object_and_accepts_folder_or_file(trained, capsys)
     assert json.loads(out3)["mean_reward"] != r["mean_reward"]  # a fresh sample
 
 
-def test_resume_continues_and_matches_an_uninterrupted_run(tmp_path, capsys):
+def test_resume_extends_a_run_like_an_uninterrupted_one(tmp_path, capsys):
+    # a constant learning rate: extending 20 -> 40 iterations equals 40 at once
+    # (a cosine schedule is recomputed over the new total; see test_organism)
+    const = [*FAST, "--schedule", "constant"]
     a, b = tmp_path / "a", tmp_path / "b"
-    assert main(["organism", "train", *FAST, "--iterations", "40", "--out", str(a)]) == 0
-    assert main(["organism", "train", *FAST, "--iterations", "20", "--out", str(b)]) == 0
-    assert main(["organism", "train", *FAST, "--iterations", "40", "--out", str(b), "--resume"]) == 0
+    assert main(["organism", "train", *const, "--iterations", "40", "--out", str(a)]) == 0
+    assert main(["organism", "train", *const, "--iterations", "20", "--out", str(b)]) == 0
+    assert main(["organism", "train", *const, "--iterations", "40", "--out", str(b), "--resume"]) == 0
     ma = json.loads((a / "metrics.json").read_text())
     mb = json.loads((b / "metrics.json").read_text())
     assert mb["curve"]["iteration"] == [20, 40]
     np.testing.assert_allclose(mb["curve"]["validation_reward"], ma["curve"]["validation_reward"], rtol=1e-9)
     # without --resume the finished run is refused, not overwritten
-    code, _, err = run_cli(["organism", "train", *FAST, "--iterations", "40", "--out", str(b)], capsys)
+    code, _, err = run_cli(["organism", "train", *const, "--iterations", "40", "--out", str(b)], capsys)
     assert code == 2 and "already holds a run" in err
     assert json.loads((b / "metrics.json").read_text()) == mb
 

@@ -157,3 +157,29 @@ def test_omniscient_bound_is_25_21_and_no_policy_beats_it_per_episode(mgu_setup)
     still = np.asarray(jax.vmap(lambda s: rollout(env, lambda p, o: jnp.zeros(env.action_size), None, s,
                                                   cfg.horizon)[1].reward.sum())(states))
     assert np.all(ret <= bound + 1e-9) and np.all(still <= bound + 1e-9)
+
+
+def test_ctrl_c_keeps_the_last_checkpoint_and_resume_reproduces_the_run(tmp_path):
+    from mbptt_mjx import checkpoint as ckpt
+
+    cfg = OrganismConfig(task=OrganismTaskConfig(task="fixed"), memory="mgu", memory_nodes=3,
+                         actor=ActorConfig(hidden=(8,), shortcuts=True))
+    tc = TrainConfig(iterations=40, batch_size=8, lr=1e-2, schedule="cosine", grad_clip=1.0,
+                     eval_every=20, val_episodes=64)
+    trainer = Trainer(make_env(cfg), cfg.actor, tc)
+    full, full_hist = trainer.fit([0, 1], progress=False)
+
+    def interrupt(it, hist):
+        if it == 20:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        trainer.fit([0, 1], out_dir=tmp_path, progress=False, callback=interrupt)
+    assert [p.name for p in ckpt.list_checkpoints(tmp_path)] == ["ckpt_00000020.npz"]
+    resumed, hist = trainer.fit([0, 1], out_dir=tmp_path, resume=True, progress=False)
+    for a, b in zip(jax.tree_util.tree_leaves(full.params), jax.tree_util.tree_leaves(resumed.params)):
+        np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-12)
+    np.testing.assert_allclose(hist.validation_reward, full_hist.validation_reward, rtol=1e-12)
+    # resuming other seeds than the checkpoint's is refused
+    with pytest.raises(ckpt.CheckpointError, match="trained seeds \\[0, 1\\], not \\[2\\]"):
+        trainer.fit([2], out_dir=tmp_path, resume=True, progress=False)
