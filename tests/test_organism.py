@@ -50,7 +50,8 @@ def test_poe_standing_still_averages_the_exact_value():
 def test_sensor_reads_the_density_at_the_body_and_reward_is_the_next_density():
     env = OrganismEnv(AnalyticBody(), OrganismTaskConfig(task="poe"))
     s = env.reset_to(jnp.array([0.0, 0.0]), Food(jnp.array([1.0, 2.0]), jnp.array(0.25)))
-    np.testing.assert_allclose(float(s.obs[0]), 0.25 + np.exp(-5 / 8), rtol=1e-12)
+    gain = env.cfg.sensor_gain  # the actor observes gain * d(p)
+    np.testing.assert_allclose(float(s.obs[0]), gain * (0.25 + np.exp(-5 / 8)), rtol=1e-12)
     s2 = env.step(s, jnp.array([100.0, 0.0]))  # ~0.2 to the right
     np.testing.assert_allclose(float(s2.reward), 0.25 + np.exp(-((1 - 0.2) ** 2 + 4) / 8), rtol=1e-9)
     assert int(s2.t) == 1

@@ -19,6 +19,7 @@ import math
 import os
 import sys
 import zlib
+import multiprocessing
 from concurrent.futures import ProcessPoolExecutor, as_completed
 
 import numpy as np
@@ -120,7 +121,9 @@ def run_table(
             if bar:
                 bar.update()
     else:
-        with ProcessPoolExecutor(processes) as pool:
+        # "spawn", not fork: a process that has JAX loaded (tests, notebooks) is
+        # multithreaded, and forking it can deadlock.
+        with ProcessPoolExecutor(processes, mp_context=multiprocessing.get_context("spawn")) as pool:
             futures = [pool.submit(fn, *args) for _, fn, args in jobs]
             for fut in as_completed(futures):
                 rows += fut.result()
