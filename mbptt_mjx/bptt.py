@@ -121,7 +121,7 @@ OPTIMIZERS = {"adam": optax.adam, "adamw": optax.adamw, "sgd": optax.sgd}
 def make_optimizer(cfg: TrainConfig) -> optax.GradientTransformation:
     if cfg.schedule == "cosine":
         lr = optax.warmup_cosine_decay_schedule(
-            0.0 if cfg.warmup else cfg.lr, cfg.lr, max(cfg.warmup, 1) if cfg.warmup else 1,
+            0.0 if cfg.warmup else cfg.lr, cfg.lr, max(cfg.warmup, 1),
             max(cfg.iterations, 2), end_value=cfg.lr * cfg.lr_final_ratio,
         )
     elif cfg.warmup:

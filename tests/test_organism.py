@@ -184,3 +184,26 @@ def test_ctrl_c_keeps_the_last_checkpoint_and_resume_reproduces_the_run(tmp_path
     # resuming other seeds than the checkpoint's is refused
     with pytest.raises(ckpt.CheckpointError, match="trained seeds \\[0, 1\\], not \\[2\\]"):
         trainer.fit([2], out_dir=tmp_path, resume=True, progress=False)
+
+
+@pytest.mark.parametrize("schedule,clip", [("constant", None), ("cosine", None), ("cosine", 0.5)])
+def test_optimizer_schedule_and_clipping(schedule, clip):
+    from mbptt_mjx.bptt import make_optimizer
+
+    cfg = TrainConfig(iterations=100, lr=0.1, optimizer="sgd", schedule=schedule, grad_clip=clip,
+                      lr_final_ratio=0.01)
+    opt = make_optimizer(cfg)
+    params = {"w": jnp.zeros(3)}
+    grad = {"w": jnp.array([3.0, 0.0, 4.0])}  # norm 5
+    state = opt.init(params)
+    steps = []
+    for _ in range(101):
+        upd, state = opt.update(grad, state, params)
+        steps.append(float(jnp.linalg.norm(upd["w"])))
+    g = 5.0 if clip is None else clip
+    assert steps[0] == pytest.approx(0.1 * g, rel=1e-6)
+    if schedule == "constant":
+        assert steps[-1] == pytest.approx(0.1 * g, rel=1e-6)
+    else:  # cosine decays to lr * lr_final_ratio after `iterations` updates
+        assert steps[50] == pytest.approx(0.1 * g * (0.01 + 0.99 * 0.5), rel=2e-2)
+        assert steps[100] == pytest.approx(0.1 * g * 0.01, rel=1e-3)
