@@ -22,7 +22,6 @@ import os
 import platform
 import sys
 import time
-from pathlib import Path
 
 SECTIONS = ("organism", "time_to_target", "bicycle", "maze")
 

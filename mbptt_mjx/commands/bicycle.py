@@ -149,7 +149,6 @@ def rebuild(meta: dict, **task_changes):
     import dataclasses
 
     from mbptt_mjx.bicycle import BicycleConfig, make_env
-    from mbptt_mjx.bptt import Trainer
 
     if meta.get("experiment") != "bicycle":
         raise CLIError(f"this checkpoint is a {meta.get('experiment')!r} run, not a bicycle run")
@@ -160,14 +159,13 @@ def rebuild(meta: dict, **task_changes):
         except ValueError as e:
             raise CLIError(str(e)) from None
     _check_model(exp.model)
-    return Trainer(make_env(exp), exp.actor, common.train_config_from_meta(meta))
+    return common.make_trainer(make_env(exp), exp.actor, common.train_config_from_meta(meta), devices=1)
 
 
 def cmd_train(args: argparse.Namespace) -> int:
     import dataclasses
 
     from mbptt_mjx.bicycle import default_train_config, make_env
-    from mbptt_mjx.bptt import Trainer
 
     common.init_distributed(args)
     exp = experiment_config(args)
@@ -178,7 +176,7 @@ def cmd_train(args: argparse.Namespace) -> int:
         cfg = dataclasses.replace(cfg, truncate=args.truncate)
     out = common.prepare_out_dir(args.out, resume=args.resume)
     seeds = list(range(args.seed, args.seed + args.seeds))
-    trainer = Trainer(make_env(exp), exp.actor, cfg)
+    trainer = common.make_trainer(make_env(exp), exp.actor, cfg, devices=args.devices)
     meta = {"experiment": "bicycle", "config": exp.to_json()}
     tk = exp.task
     common.log(f"training {exp.model} bicycle, reward {tk.reward}, penalties {','.join(tk.penalties) or 'none'}, "

@@ -198,3 +198,14 @@ def init_distributed(args: argparse.Namespace) -> None:
         import jax
 
         jax.distributed.initialize()
+
+
+def make_trainer(env: Any, actor: Any, cfg: Any, devices: int | None = None) -> Any:
+    """A Trainer, with its configuration errors (e.g. a batch that does not
+    divide over the devices) turned into clear CLI errors."""
+    from mbptt_mjx.bptt import Trainer
+
+    try:
+        return Trainer(env, actor, cfg, devices=devices)
+    except ValueError as e:
+        raise CLIError(str(e)) from None

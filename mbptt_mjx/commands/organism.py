@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import argparse
-import dataclasses
 from pathlib import Path
 
 from mbptt_mjx.cli import CLIError
@@ -84,28 +83,23 @@ def default_train_config(exp):
 
 
 def rebuild(meta: dict):
-    from mbptt_mjx.bptt import Trainer
     from mbptt_mjx.organism import OrganismConfig, make_env
 
     if meta.get("experiment") != "organism":
         raise CLIError(f"this checkpoint is a {meta.get('experiment')!r} run, not an organism run")
     exp = OrganismConfig.from_json(meta["config"])
-    return Trainer(make_env(exp), exp.actor, common.train_config_from_meta(meta), devices=1)
+    return common.make_trainer(make_env(exp), exp.actor, common.train_config_from_meta(meta), devices=1)
 
 
 def cmd_train(args: argparse.Namespace) -> int:
     exp = experiment_config(args)
     cfg = common.train_config(args, default_train_config(exp))
     out = common.prepare_out_dir(args.out, resume=args.resume)
-    from mbptt_mjx.bptt import Trainer
     from mbptt_mjx.organism import make_env
 
     seeds = list(range(args.seed, args.seed + args.seeds))
     common.init_distributed(args)
-    try:
-        trainer = Trainer(make_env(exp), exp.actor, cfg, devices=args.devices)
-    except ValueError as e:
-        raise CLIError(str(e)) from None
+    trainer = common.make_trainer(make_env(exp), exp.actor, cfg, devices=args.devices)
     meta = {"experiment": "organism", "config": exp.to_json()}
     common.log(f"training {exp.body} organism, task {exp.task.task}, memory {exp.memory} "
                f"(m={exp.memory_nodes}), seeds {seeds}, {cfg.iterations} iterations -> {out}")
