@@ -22,6 +22,7 @@ from mbptt_mjx.maze import (
     train_wall_follower,
 )
 from mbptt_mjx.maze.env import wall_codes
+from mbptt_mjx.maze.learn import DEFAULT_CONFIGS
 from mbptt_mjx.maze.table import run_table
 
 N, S, W, E = range(4)
@@ -142,6 +143,53 @@ def test_fast_loop_matches_reference_implementation(memory):
     np.testing.assert_array_equal(fast, ref)
 
 
+@pytest.mark.parametrize("memory", [True, False])
+@pytest.mark.parametrize(
+    "config",
+    [QConfig(lr=0.1, lr_final=0.001, epsilon=0.3, epsilon_final=0.0), QConfig(epsilon_final=0.0, lam=0.9),
+     QConfig(lam=1.0, max_steps=40)],
+    ids=["decaying-epsilon", "lambda-0.9", "lambda-1-capped"],
+)
+def test_fast_loop_matches_reference_with_epsilon_schedule_and_lambda(memory, config):
+    maze = MAZES["long_corridor"]
+    fast = train_tabular(maze, memory, 200, seed=5, config=config)
+    ref = train_reference(maze, memory, 200, seed=5, config=config)
+    np.testing.assert_array_equal(fast, ref)
+
+
+def test_memory_default_decays_epsilon_and_thesis_setting_stays_reachable():
+    assert DEFAULT_CONFIGS["q-memory"] == QConfig(lr=0.1, lr_final=0.001, epsilon=0.1, epsilon_final=0.0, lam=0.0)
+    assert DEFAULT_CONFIGS["q"].epsilon_final is None and DEFAULT_CONFIGS["wall-follower"].epsilon_final is None
+    maze = MAZES["t_shaped"]
+    # epsilon_final equal to epsilon is the constant schedule, bit for bit
+    a = train_tabular(maze, True, 300, seed=2, config=QConfig(epsilon=0.1, epsilon_final=None))
+    b = train_tabular(maze, True, 300, seed=2, config=QConfig(epsilon=0.1, epsilon_final=0.1))
+    np.testing.assert_array_equal(a, b)
+    c = train_tabular(maze, True, 300, seed=2, config=QConfig(epsilon=0.1, epsilon_final=0.0))
+    assert not np.array_equal(a, c)
+
+
+@pytest.mark.parametrize("impl", [train_tabular, train_reference])
+def test_lambda_one_is_the_monte_carlo_return(impl):
+    # 3 steps from the start of the long corridor, zero Q, lr 1, no exploration, 3-step cap. With lambda 1
+    # the first action's target is the 3-step return -(1 + g + g^2) + g^3 max Q(s_3) = -2.71 (Q(s_3) = 0
+    # when the episode ends); one-step Q-learning (lambda 0) would give -1.
+    g = 0.9
+    cfg = QConfig(lr=1.0, lr_final=None, gamma=g, epsilon=0.0, lam=1.0, max_steps=3)
+    q0 = impl(MAZES["long_corridor"], True, 1, seed=0, config=cfg)[1, 1, 0, 0, 0, 0]
+    assert sorted(q0.tolist())[0] == pytest.approx(-(1 + g + g * g)) and sorted(q0.tolist())[1:] == [0.0] * 3
+    q1 = impl(MAZES["long_corridor"], True, 1, seed=0, config=QConfig(lr=1.0, lr_final=None, epsilon=0.0,
+                                                                        max_steps=3))[1, 1, 0, 0, 0, 0]
+    assert sorted(q1.tolist())[0] == pytest.approx(-1.0)
+
+
+def test_decaying_epsilon_learns_optimal_tours_of_small_mazes():
+    for name, optimum in [("small_corridor", 4), ("t_shaped", 16), ("cross", 32)]:
+        maze = MAZES[name]
+        Q = train_tabular(maze, True, 10_000, seed=1, config=DEFAULT_CONFIGS["q-memory"])
+        assert evaluate("q-memory", maze, Q).total == optimum, name
+
+
 def test_training_is_deterministic_for_a_seed():
     maze = MAZES["t_shaped"]
     a = train_tabular(maze, True, 300, seed=3)
@@ -245,3 +293,11 @@ def test_maze_package_imports_no_jax():
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert out.returncode == 0, out.stderr
+
+
+def test_lambda_return_fixes_the_long_corridor_bump():
+    # docs/maze.md, "Exploration": the lambda-return reaches the long corridor's optimum (30) in every trial
+    maze = MAZES["long_corridor"]
+    for seed in range(5):
+        Q = train_tabular(maze, True, 5_000, seed=seed, config=QConfig(epsilon_final=0.0, lam=1.0))
+        assert evaluate("q-memory", maze, Q).total == 30, seed

@@ -82,3 +82,18 @@ def test_maze_file_accepted(capsys, tmp_path):
     f.write_text("#######\n#E.S.E#\n#######\n")
     assert main(["maze", "optimal", "--json", "--mazes", str(f)]) == 0
     assert json.loads(capsys.readouterr().out) == {"mine": 2 + 6}
+
+
+def test_epsilon_final_and_lam_options(capsys):
+    from mbptt_mjx.maze.cli import _config
+    import argparse
+
+    base = dict(lr=None, lr_final=None, gamma=0.9, epsilon=0.1, epsilon_final=None, lam=None)
+    assert _config(argparse.Namespace(**base), "q-memory").epsilon_final == 0.0  # the default
+    assert _config(argparse.Namespace(**{**base, "epsilon_final": "none"}), "q-memory").epsilon_final is None
+    cfg = _config(argparse.Namespace(**{**base, "epsilon_final": "0.02", "lam": 0.9}), "q")
+    assert cfg.epsilon_final == 0.02 and cfg.lam == 0.9
+    assert main(["maze", "table", "--epsilon-final", "2"]) == 2
+    assert "--epsilon-final must be in [0, 1] or 'none', got 2.0" in capsys.readouterr().err
+    assert main(["maze", "table", "--lam", "1.5"]) == 2
+    assert "--lam must be in [0, 1], got 1.5" in capsys.readouterr().err

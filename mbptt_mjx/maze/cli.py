@@ -68,7 +68,17 @@ def _config(args, algo: str) -> QConfig:
         raise _error(f"--gamma must be in (0, 1], got {args.gamma}")
     if not 0.0 <= args.epsilon <= 1.0:
         raise _error(f"--epsilon must be in [0, 1], got {args.epsilon}")
-    return QConfig(lr=lr, lr_final=final, gamma=args.gamma, epsilon=args.epsilon)
+    eps_final = base.epsilon_final
+    if args.epsilon_final is not None:
+        eps_final = None if args.epsilon_final.lower() == "none" else _float("--epsilon-final", args.epsilon_final)
+        if eps_final is not None and not 0.0 <= eps_final <= 1.0:
+            raise _error(f"--epsilon-final must be in [0, 1] or 'none', got {eps_final}")
+    lam = base.lam if args.lam is None else args.lam
+    if not 0.0 <= lam <= 1.0:
+        raise _error(f"--lam must be in [0, 1], got {lam}")
+    return QConfig(
+        lr=lr, lr_final=final, gamma=args.gamma, epsilon=args.epsilon, epsilon_final=eps_final, lam=lam
+    )
 
 
 def _float(name: str, text: str) -> float:
@@ -207,7 +217,24 @@ def register(subparsers) -> None:
         )
         q.add_argument("--gamma", type=float, default=QConfig.gamma, help=f"discount factor (default {QConfig.gamma})")
         q.add_argument(
-            "--epsilon", type=float, default=QConfig.epsilon, help=f"exploration probability (default {QConfig.epsilon})"
+            "--epsilon",
+            type=float,
+            default=QConfig.epsilon,
+            help=f"exploration probability (at the first episode; default {QConfig.epsilon})",
+        )
+        q.add_argument(
+            "--epsilon-final",
+            default=None,
+            help="exploration probability at the last episode, linear in between, or 'none' for a constant "
+            "--epsilon (the thesis); default 0 for q-memory, none (constant) for q and wall-follower",
+        )
+        q.add_argument(
+            "--lam",
+            type=float,
+            default=None,
+            help="q and q-memory: 0 (default) is one-step Q-learning updated every step, as in the thesis; "
+            "above 0 each episode is updated backwards at its end towards the lambda-return "
+            "(1 = Monte-Carlo return); the wall follower ignores it",
         )
 
     t = sub.add_parser(

@@ -58,9 +58,18 @@ class QConfig:
     gamma: float = 0.9
     """Discount factor."""
     epsilon: float = 0.1
-    """Exploration probability of the epsilon-greedy behaviour policy."""
+    """Exploration probability of the epsilon-greedy behaviour policy (first episode)."""
+    epsilon_final: float | None = None
+    """Epsilon moves linearly from ``epsilon`` (first episode) to ``epsilon_final``
+    (last episode); ``None`` keeps it constant, as the thesis does."""
     max_steps: int = MAX_STEPS
     """Step budget of one episode."""
+    lam: float = 0.0
+    """Lambda of the episode's lambda-return. 0 is one-step Q-learning updated
+    after every step (eq. 3.10, the thesis). Above 0 (``q``/``q-memory`` only)
+    the episode is updated backwards at its end towards the lambda-return
+    ``G_t = r + gamma ((1 - lam) max_a Q(s_{t+1}, a) + lam G_{t+1})`` (1 = the
+    Monte-Carlo return), which leans less on the values of aliased states."""
 
 
 # The wall follower keeps appendix 1's constant rate (it does best with it).
@@ -70,7 +79,10 @@ WALL_CONFIG = QConfig(lr=0.1, lr_final=None)
 # run to the cap and the full table slower than its 20-minute budget).
 PLAIN_CONFIG = QConfig(lr=0.1, lr_final=None)
 # Defaults per algorithm (docs/maze.md, "Learning rate").
-DEFAULT_CONFIGS = {"q-memory": QConfig(), "q": PLAIN_CONFIG, "wall-follower": WALL_CONFIG}
+# Memory Q-learning decays both the rate (0.1 -> 0.001) and epsilon (0.1 -> 0)
+# linearly over training (docs/maze.md, "Learning rate and exploration").
+MEMORY_CONFIG = QConfig(lr=0.1, lr_final=0.001, epsilon=0.1, epsilon_final=0.0)
+DEFAULT_CONFIGS = {"q-memory": MEMORY_CONFIG, "q": PLAIN_CONFIG, "wall-follower": WALL_CONFIG}
 
 
 @dataclass
@@ -128,15 +140,53 @@ def train_tabular(
         Q = np.asarray(q_init, dtype=np.float64).reshape(n_cells * per_cell, 4).tolist()
     R = REWARD
     lr0, lr1 = lr, (lr if config.lr_final is None else config.lr_final)
+    eps0, eps1 = eps, (eps if config.epsilon_final is None else config.epsilon_final)
+    lam = config.lam
     C = [0] * n_cells
     for ep in range(episodes):
         goal = exits[ep % n_exits]
         if lr1 != lr0:
             lr = lr0 + (lr1 - lr0) * ep / max(1, episodes - 1)
+        if eps1 != eps0:
+            eps = eps0 + (eps1 - eps0) * ep / max(1, episodes - 1)
         if memory:
             C = [0] * n_cells
         cell = start
         q = Q[cell * per_cell]  # Q[s, :] of the current state
+        if lam > 0.0:
+            # act with the values frozen for the episode, then update backwards
+            # towards the lambda-return (the states and actions are recorded)
+            qs, acts = [], []
+            G = None  # None: cap reached, bootstrap from the last state
+            for _ in range(max_steps):
+                m = max(q)
+                if rand() < eps:
+                    a = int(rand() * 4)
+                elif q.count(m) == 1:
+                    a = q.index(m)
+                else:
+                    ties = [i for i in range(4) if q[i] == m]
+                    a = ties[int(rand() * len(ties))]
+                qs.append(q)
+                acts.append(a)
+                nxt = moves[cell][a]
+                if memory:
+                    C[cell] |= _BIT[a]
+                    q = Q[nxt * 16 + C[nxt]]
+                else:
+                    q = Q[nxt]
+                cell = nxt
+                if nxt == goal:
+                    G = R
+                    break
+            if G is None:
+                G = R + gamma * max(q)
+            for t in range(len(qs) - 1, -1, -1):
+                qt = qs[t]
+                a = acts[t]
+                qt[a] += lr * (G - qt[a])
+                G = R + gamma * ((1.0 - lam) * max(qt) + lam * G)
+            continue
         m = max(q)  # kept equal to max(q): the next state's max is reused
         for _ in range(max_steps):
             if rand() < eps:
@@ -169,6 +219,8 @@ def train_wall_follower(
 ) -> np.ndarray:
     """Train the wall-following Q-learner; returns Q of shape (2, 2, 2, 2, 4, 4).
 
+    One-step Q-learning only (``config.lam`` is ignored).
+
     The thesis trains on the cross maze for 20,000 iterations of all four
     exits, i.e. ``episodes = 80_000``.
     """
@@ -185,10 +237,13 @@ def train_wall_follower(
     Q = [[0.0] * 4 for _ in range(16 * 4)]  # Q[wall code * 4 + previous action][a]
     R = REWARD
     lr0, lr1 = lr, (lr if config.lr_final is None else config.lr_final)
+    eps0, eps1 = eps, (eps if config.epsilon_final is None else config.epsilon_final)
     for ep in range(episodes):
         goal = exits[ep % n_exits]
         if lr1 != lr0:
             lr = lr0 + (lr1 - lr0) * ep / max(1, episodes - 1)
+        if eps1 != eps0:
+            eps = eps0 + (eps1 - eps0) * ep / max(1, episodes - 1)
         cell = start
         q = Q[wcode[cell] * 4 + 0]  # previous action starts as North
         m = max(q)
@@ -283,19 +338,39 @@ def train_reference(
         return env.state() if memory else env.pos
 
     lr1 = config.lr if config.lr_final is None else config.lr_final
+    eps1 = config.epsilon if config.epsilon_final is None else config.epsilon_final
     for ep in range(episodes):
         lr = config.lr + (lr1 - config.lr) * ep / max(1, episodes - 1) if lr1 != config.lr else config.lr
+        eps = (
+            config.epsilon + (eps1 - config.epsilon) * ep / max(1, episodes - 1)
+            if eps1 != config.epsilon
+            else config.epsilon
+        )
         env.reset()
         s = s_of()
         done = False
+        episode = []  # (s, a, r) for the lambda-return
         while not done:
-            if rng.random() < config.epsilon:
+            if rng.random() < eps:
                 a = int(rng.random() * 4)
             else:
                 a = _pick([float(v) for v in Q[s]], rng.random)  # eq. 3.9
             pos, r, done, _ = env.step(a)  # C updated inside (eq. 3.5)
             s2 = s_of()
-            target = r if pos == env.exit else r + config.gamma * Q[s2].max()
-            Q[s + (a,)] += lr * (target - Q[s + (a,)])  # eq. 3.10
+            if config.lam > 0.0:
+                episode.append((s, a, r))
+            else:
+                target = r if pos == env.exit else r + config.gamma * Q[s2].max()
+                Q[s + (a,)] += lr * (target - Q[s + (a,)])  # eq. 3.10
             s = s2
+        if config.lam > 0.0:
+            # backwards at the episode's end: G_t = r + gamma ((1 - lam) max Q(s_{t+1}) + lam G_{t+1})
+            reached = env.pos == env.exit
+            G = 0.0 if reached else float(Q[s].max())  # value after the last step
+            for t in range(len(episode) - 1, -1, -1):
+                st, a, r = episode[t]
+                G = r + config.gamma * G if t == len(episode) - 1 else r + config.gamma * (
+                    (1.0 - config.lam) * float(Q[episode[t + 1][0]].max()) + config.lam * G
+                )
+                Q[st + (a,)] += lr * (G - Q[st + (a,)])
     return Q
