@@ -1,5 +1,7 @@
 """The analytic organism, its task, the rollout core and the BPTT trainer."""
 
+import dataclasses
+
 import jax
 import jax.flatten_util
 import jax.numpy as jnp
@@ -207,3 +209,27 @@ def test_optimizer_schedule_and_clipping(schedule, clip):
     else:  # cosine decays to lr * lr_final_ratio after `iterations` updates
         assert steps[50] == pytest.approx(0.1 * g * (0.01 + 0.99 * 0.5), rel=2e-2)
         assert steps[100] == pytest.approx(0.1 * g * 0.01, rel=1e-3)
+
+
+def test_nan_guard_stops_clearly_and_keeps_the_last_good_checkpoint(tmp_path):
+    from mbptt_mjx import checkpoint as ckpt
+    from mbptt_mjx.bptt import NonFiniteError
+    from mbptt_mjx.envs.base import replace
+
+    class PoisonedEnv(OrganismEnv):  # the same sizes, but every reward is NaN
+        def step(self, state, action):
+            s = super().step(state, action)
+            return replace(s, reward=s.reward * jnp.nan)
+
+    task = OrganismTaskConfig(task="fixed")
+    actor = ActorConfig(hidden=(4,))
+    tc = TrainConfig(iterations=40, batch_size=8, eval_every=20, val_episodes=32)
+    good = Trainer(OrganismEnv(AnalyticBody(), task), actor, dataclasses.replace(tc, iterations=20))
+    good.fit([0], out_dir=tmp_path, progress=False)
+    before = ckpt.list_checkpoints(tmp_path)
+    bad = Trainer(PoisonedEnv(AnalyticBody(), task), actor, tc)
+    with pytest.raises(NonFiniteError, match="between iterations 20 and 40.*last good checkpoint is kept"):
+        bad.fit([0], out_dir=tmp_path, resume=True, progress=False)
+    assert ckpt.list_checkpoints(tmp_path) == before
+    restored = ckpt.load(before[-1], good.init([0]))
+    assert all(np.all(np.isfinite(np.asarray(x))) for x in jax.tree_util.tree_leaves(restored))
