@@ -47,7 +47,14 @@ with contextlib.redirect_stdout(sys.stderr):
 
 from mbptt_mjx.envs.base import safe_norm
 
-MODEL_PATH = Path(__file__).resolve().parents[2] / "models" / "organism.xml"
+def _model_path(name: str) -> Path:
+    """models/NAME in a source checkout (editable install), else the copy a wheel
+    installs under <prefix>/share/mbptt_mjx/models."""
+    here = Path(__file__).resolve().parents[2] / "models" / name
+    return here if here.exists() else Path(sys.prefix) / "share" / "mbptt_mjx" / "models" / name
+
+
+MODEL_PATH = _model_path("organism.xml")
 INTEGRATORS = {
     "euler": mujoco.mjtIntegrator.mjINT_EULER,
     "implicitfast": mujoco.mjtIntegrator.mjINT_IMPLICITFAST,
