@@ -59,26 +59,31 @@ def _config(args, algo: str) -> QConfig:
     lr = base.lr if args.lr is None else args.lr
     if not 0.0 < lr <= 1.0:
         raise _error(f"--lr must be in (0, 1], got {lr}")
-    final = base.lr_final
-    if args.lr_final is not None:
-        final = None if args.lr_final.lower() == "none" else _float("--lr-final", args.lr_final)
-        if final is not None and not 0.0 <= final <= 1.0:
-            raise _error(f"--lr-final must be in [0, 1] or 'none', got {final}")
+    final = _final_value("--lr-final", args.lr_final, base.lr_final)
     if not 0.0 < args.gamma <= 1.0:
         raise _error(f"--gamma must be in (0, 1], got {args.gamma}")
     if not 0.0 <= args.epsilon <= 1.0:
         raise _error(f"--epsilon must be in [0, 1], got {args.epsilon}")
-    eps_final = base.epsilon_final
-    if args.epsilon_final is not None:
-        eps_final = None if args.epsilon_final.lower() == "none" else _float("--epsilon-final", args.epsilon_final)
-        if eps_final is not None and not 0.0 <= eps_final <= 1.0:
-            raise _error(f"--epsilon-final must be in [0, 1] or 'none', got {eps_final}")
+    eps_final = _final_value("--epsilon-final", args.epsilon_final, base.epsilon_final)
     lam = base.lam if args.lam is None else args.lam
     if not 0.0 <= lam <= 1.0:
         raise _error(f"--lam must be in [0, 1], got {lam}")
     return QConfig(
         lr=lr, lr_final=final, gamma=args.gamma, epsilon=args.epsilon, epsilon_final=eps_final, lam=lam
     )
+
+
+def _final_value(name: str, text: str | None, default: float | None) -> float | None:
+    """The end value of a linear schedule: `default` if not given, None for 'none'
+    (a constant rate), else a number in [0, 1]."""
+    if text is None:
+        return default
+    if text.lower() == "none":
+        return None
+    value = _float(name, text)
+    if not 0.0 <= value <= 1.0:
+        raise _error(f"{name} must be in [0, 1] or 'none', got {value}")
+    return value
 
 
 def _float(name: str, text: str) -> float:
