@@ -264,8 +264,9 @@ class Trainer:
         cfg = self.cfg
         ts, hist, it = self.init(seeds), History(), 0
         start = time.perf_counter()
-        if resume and out_dir is not None and ckpt.list_checkpoints(out_dir):
-            path = ckpt.list_checkpoints(out_dir)[-1]
+        found = ckpt.list_checkpoints(out_dir) if resume and out_dir is not None else []
+        if found:
+            path = found[-1]
             info = ckpt.load_meta(path)
             if list(info.get("seeds", [])) != [int(s) for s in seeds]:
                 raise ckpt.CheckpointError(

@@ -184,13 +184,6 @@ def train_config_from_meta(meta: dict) -> Any:
     return TrainConfig(**meta["train"])
 
 
-def actor_from_meta(meta: dict) -> Any:
-    from mbptt_mjx.policy import ActorConfig
-
-    a = dict(meta["actor"])
-    a["hidden"] = tuple(a["hidden"])
-    return ActorConfig(**a)
-
 
 def init_distributed(args: argparse.Namespace) -> None:
     """Multi-host start-up: every host runs the same command with --distributed."""

@@ -75,13 +75,6 @@ def experiment_config(args: argparse.Namespace):
         raise CLIError(str(e)) from None
 
 
-def default_train_config(exp):
-    """Tuned defaults (docs/organism.md says how they were chosen)."""
-    from mbptt_mjx.organism import default_train_config as d
-
-    return d(exp)
-
-
 def rebuild(meta: dict):
     from mbptt_mjx.organism import OrganismConfig, make_env
 
@@ -92,11 +85,11 @@ def rebuild(meta: dict):
 
 
 def cmd_train(args: argparse.Namespace) -> int:
+    from mbptt_mjx.organism import default_train_config, make_env
+
     exp = experiment_config(args)
     cfg = common.train_config(args, default_train_config(exp))
     out = common.prepare_out_dir(args.out, resume=args.resume)
-    from mbptt_mjx.organism import make_env
-
     seeds = list(range(args.seed, args.seed + args.seeds))
     common.init_distributed(args)
     trainer = common.make_trainer(make_env(exp), exp.actor, cfg, devices=args.devices)
