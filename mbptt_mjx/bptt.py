@@ -96,6 +96,7 @@ class TrainConfig:
     val_episodes: int = 10_000  # held-out validation episodes (fixed by val_seed)
     val_seed: int = 20231  # the same validation set for every run
     truncate: int | None = None  # truncated-BPTT window (None: full BPTT)
+    sampling: str = "iid"  # training starts: "iid" or "qmc" (randomly shifted scrambled Sobol points)
     keep_checkpoints: int = 3
 
     def __post_init__(self):
@@ -111,10 +112,13 @@ class TrainConfig:
             raise ValueError(f"unknown schedule {self.schedule!r}; choose 'constant' or 'cosine'")
         if self.grad_clip is not None and not self.grad_clip > 0:
             raise ValueError(f"grad-clip must be positive, got {self.grad_clip!r}")
+        if self.sampling not in SAMPLINGS:
+            raise ValueError(f"unknown sampling {self.sampling!r}; choose one of {', '.join(SAMPLINGS)}")
         if self.truncate is not None and self.truncate <= 0:
             raise ValueError(f"truncate must be a positive window, got {self.truncate!r}")
 
 
+SAMPLINGS = ("iid", "qmc")
 OPTIMIZERS = {"adam": optax.adam, "adamw": optax.adamw, "sgd": optax.sgd}
 
 
@@ -180,6 +184,9 @@ class Trainer:
             if getattr(cfg, name) % n_dev:
                 raise ValueError(f"{name.replace('_', '-')} {getattr(cfg, name)} must be a multiple of "
                                  f"the number of devices ({n_dev})")
+        if cfg.sampling == "qmc" and not hasattr(env, "start_dims"):
+            raise ValueError(f"sampling 'qmc' needs an env with a unit-cube start space (start_dims, "
+                             f"reset_uniform); {type(env).__name__} has none: use sampling 'iid'")
         self.optimizer = make_optimizer(cfg)
         self.policy: Policy = lambda params, obs: apply_actor(actor, params, obs)
         self._chunk = jax.jit(jax.vmap(self._chunk_one, in_axes=(0, None)), static_argnums=1)
@@ -190,10 +197,36 @@ class Trainer:
     def init_one(self, seed_key: jax.Array) -> TrainState:
         k_init, k_train = jax.random.split(seed_key)
         params = init_actor(k_init, self.actor, self.env.obs_size, self.env.action_size)
+        if hasattr(self.env, "initial_action_bias"):  # e.g. memory gates that start out retaining
+            params[-1]["b"] = params[-1]["b"] + self.env.initial_action_bias()
         return TrainState(params, self.optimizer.init(params), jax.random.key_data(k_train))
 
     def batch_states(self, key: jax.Array, n: int) -> State:
-        states = jax.vmap(self.env.reset)(jax.random.split(key, n))
+        """`n` episodes drawn i.i.d. from `key` (validation, evaluation, iid training)."""
+        return self._shard(jax.vmap(self.env.reset)(jax.random.split(key, n)), n)
+
+    def train_states(self, key: jax.Array) -> State:
+        """One training batch. "qmc": a fixed scrambled Sobol point set of the env's
+        start space, shifted by one uniform offset per batch modulo 1 (a
+        Cranley-Patterson rotation): every batch is an unbiased sample of the
+        task, with far less spread over the start space than i.i.d. draws."""
+        n = self.cfg.batch_size
+        if self.cfg.sampling == "iid":
+            return self.batch_states(key, n)
+        u = jnp.mod(self._qmc_points() + jax.random.uniform(key, (self.env.start_dims,)), 1.0)
+        return self._shard(jax.vmap(self.env.reset_uniform)(u), n)
+
+    def _qmc_points(self) -> jax.Array:
+        import warnings
+
+        from scipy.stats import qmc
+
+        with warnings.catch_warnings():  # n need not be a power of 2 for an unbiased rotated set
+            warnings.simplefilter("ignore")
+            pts = qmc.Sobol(self.env.start_dims, scramble=True, seed=0).random(self.cfg.batch_size)
+        return jnp.asarray(pts, jnp.float32)
+
+    def _shard(self, states: State, n: int) -> State:
         if self.mesh.devices.size == 1 or n % self.mesh.devices.size:
             return states
         from jax.sharding import NamedSharding, PartitionSpec
@@ -211,7 +244,7 @@ class Trainer:
         return jax.vmap(one)(states)
 
     def loss(self, params: Any, key: jax.Array) -> tuple[jax.Array, jax.Array]:
-        ret, _ = self.returns(params, self.batch_states(key, self.cfg.batch_size))
+        ret, _ = self.returns(params, self.train_states(key))
         mean = jnp.mean(ret)
         return -mean, mean
 
@@ -277,10 +310,14 @@ class Trainer:
             it = int(info["iteration"])
             start -= hist.wall_time[-1] if hist.wall_time else 0.0
         bar = _progress(total=cfg.iterations, initial=it, enabled=progress)
+        warm = self._compile_validation_async(ts.params) if it < cfg.iterations else None
         try:
             while it < cfg.iterations:
                 n = min(cfg.eval_every, cfg.iterations - it)
                 new_ts, train_ret = self._chunk(ts, n)
+                if warm is not None:
+                    warm.result()
+                    warm = None
                 if not all(bool(jnp.all(jnp.isfinite(x))) for x in jax.tree_util.tree_leaves(new_ts.params)):
                     raise NonFiniteError(
                         f"parameters became NaN/inf between iterations {it} and {it + n}; "
@@ -308,6 +345,27 @@ class Trainer:
         finally:
             bar.close()
         return ts, hist
+
+    def _compile_validation_async(self, params: Any):
+        """Compile the validation pass on a background thread while the first
+        training chunk compiles: XLA releases the GIL while it compiles, so the
+        two compilations overlap (on the MJX body this saves seconds). The
+        jit's cache then holds the executable. A failure here is ignored: the
+        first real validation compiles again and raises it where it belongs."""
+        from concurrent.futures import ThreadPoolExecutor
+
+        states = self.validation_states()
+
+        def compile_():
+            try:
+                self._validate.lower(params, states).compile()
+            except Exception:  # noqa: BLE001 - an optimisation only
+                pass
+
+        pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="compile-validation")
+        future = pool.submit(compile_)
+        pool.shutdown(wait=False)
+        return future
 
 
 def _progress(total: int, initial: int, enabled: bool):

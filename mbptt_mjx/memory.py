@@ -111,6 +111,23 @@ def lstm_cell() -> MemoryCell:
     return MemoryCell("lstm", 4, init, update, lambda carry: carry.h)
 
 
+# Which block of u, per cell, decides how much of h is kept, and the sign that keeps it:
+# the write gates of MGU (g), GRU (z) and CARU (x) keep h when low, the LSTM forget gate when high.
+_RETAIN_BLOCK = {"mgu": (1, -1.0), "gru": (0, -1.0), "caru": (0, -1.0), "lstm": (1, 1.0)}
+
+
+def retain_bias(cell: MemoryCell, m: int, b: float) -> jax.Array:
+    """(k*m,) initial bias of the actor's memory outputs that makes a fresh cell
+    keep its state: +b on the retaining side of the gate that decides what is
+    kept (LSTM forget gate +b, MGU/GRU/CARU write gate -b; the LSTM forget-bias
+    trick of Jozefowicz et al. 2015), zero elsewhere and for cells without one."""
+    bias = [jnp.zeros((m,)) for _ in range(cell.k)]
+    if cell.name in _RETAIN_BLOCK and cell.k:
+        i, sign = _RETAIN_BLOCK[cell.name]
+        bias[i] = jnp.full((m,), sign * b)
+    return jnp.concatenate(bias) if bias else jnp.zeros((0,))
+
+
 CELLS: dict[str, Callable[[], MemoryCell]] = {
     "none": none_cell,
     "identity": identity_cell,
@@ -133,10 +150,10 @@ class MemoryEnv:
     [inner action, u (k*m)]. The cell update runs inside `step`, so any
     learner (BPTT or model-free) sees a plain feed-forward problem."""
 
-    def __init__(self, env: Any, cell: MemoryCell, m: int):
+    def __init__(self, env: Any, cell: MemoryCell, m: int, gate_bias: float = 0.0):
         if m < 0:
             raise ValueError(f"memory nodes must be >= 0, got {m}")
-        self.env, self.cell = env, cell
+        self.env, self.cell, self.gate_bias = env, cell, float(gate_bias)
         self.m = m if cell.k > 0 else 0
         self.obs_size = env.obs_size + self.m
         self.action_size = env.action_size + cell.k * self.m
@@ -152,6 +169,14 @@ class MemoryEnv:
         state = self.env.reset(key)
         return self._with_h(state, self.cell.init(self.m))
 
+    def reset_uniform(self, u: jax.Array) -> State:
+        return self._with_h(self.env.reset_uniform(u), self.cell.init(self.m))
+
+    def initial_action_bias(self) -> jax.Array:
+        """Initial output bias the actor should add: zero for the inner action,
+        the cell's retain bias (see `retain_bias`) for the memory outputs."""
+        return jnp.concatenate([jnp.zeros((self.env.action_size,)), retain_bias(self.cell, self.m, self.gate_bias)])
+
     def step(self, state: State, action: jax.Array) -> State:
         a_env, u = action[: self.env.action_size], action[self.env.action_size :]
         carry = self.cell.update(state.memory, u) if self.m else state.memory
@@ -164,6 +189,7 @@ class MemoryEnv:
         return self._with_h(self.env.step(inner, a_env), carry)
 
 
-def with_memory(env: Any, cell: MemoryCell | str, m: int) -> MemoryEnv:
-    """Wrap `env` with `m` nodes of `cell` (a MemoryCell or its name)."""
-    return MemoryEnv(env, make_cell(cell) if isinstance(cell, str) else cell, m)
+def with_memory(env: Any, cell: MemoryCell | str, m: int, gate_bias: float = 0.0) -> MemoryEnv:
+    """Wrap `env` with `m` nodes of `cell` (a MemoryCell or its name); see
+    `retain_bias` for `gate_bias`."""
+    return MemoryEnv(env, make_cell(cell) if isinstance(cell, str) else cell, m, gate_bias)

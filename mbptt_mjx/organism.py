@@ -22,6 +22,7 @@ class OrganismConfig:
     task: OrganismTaskConfig = OrganismTaskConfig()
     memory: str = "mgu"  # one of memory.CELLS
     memory_nodes: int = 20  # m
+    gate_bias: float = 0.0  # initial retain bias of the memory gates (memory.retain_bias)
     # 1 x 20 tanh as in the thesis, plus dense shortcuts (input -> output), see docs/organism.md
     actor: ActorConfig = ActorConfig(hidden=(20,), shortcuts=True)
 
@@ -58,7 +59,7 @@ def make_body(name: str, **kwargs: Any) -> Any:
 
 def make_env(cfg: OrganismConfig) -> Any:
     """The memory-wrapped organism env of `cfg`."""
-    return with_memory(OrganismEnv(make_body(cfg.body), cfg.task), cfg.memory, cfg.memory_nodes)
+    return with_memory(OrganismEnv(make_body(cfg.body), cfg.task), cfg.memory, cfg.memory_nodes, cfg.gate_bias)
 
 
 def default_train_config(cfg: OrganismConfig):

@@ -76,7 +76,9 @@ def test_resume_extends_a_run_like_an_uninterrupted_one(tmp_path, capsys):
 def test_bad_input_fails_clearly(tmp_path, capsys, trained):
     # unknown memory type and non-positive batch: argparse names the value and the choices
     for args, needle in [(["--memory", "rnn"], "invalid choice: 'rnn'"),
-                         (["--batch-size", "0"], "expected a positive integer, got 0")]:
+                         (["--batch-size", "0"], "expected a positive integer, got 0"),
+                         (["--gate-bias", "-1"], "expected a number >= 0, got -1"),
+                         (["--sampling", "sobol"], "invalid choice: 'sobol'")]:
         with pytest.raises(SystemExit) as e:
             main(["organism", "train", *args, "--out", str(tmp_path / "x")])
         assert e.value.code == 2

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 from mbptt_mjx.envs.organism import AnalyticBody, OrganismEnv, OrganismTaskConfig
-from mbptt_mjx.memory import CELLS, LSTMCarry, make_cell, with_memory
+from mbptt_mjx.memory import CELLS, LSTMCarry, make_cell, retain_bias, with_memory
 
 M = 5
 
@@ -89,3 +89,40 @@ def test_with_memory_sizes_reset_and_update_inside_step(base_env, name):
 def test_memory_none_wraps_to_the_plain_env(base_env):
     env = with_memory(base_env, "none", 20)
     assert env.obs_size == base_env.obs_size and env.action_size == base_env.action_size
+
+
+def test_retain_bias_targets_the_gate_that_keeps_the_state():
+    m, b = 3, 2.0
+    z = np.zeros(m)
+    expected = {
+        "none": np.zeros(0),
+        "identity": z,
+        "mgu": np.concatenate([z, -b * np.ones(m)]),  # u = [u_in, u_g]: low write gate keeps h
+        "gru": np.concatenate([-b * np.ones(m), z, z]),  # [x_z, x_r, x_h]
+        "caru": np.concatenate([-b * np.ones(m), z, z]),  # [x, b, a]
+        "lstm": np.concatenate([z, b * np.ones(m), z, z]),  # [u_i, u_f, u_o, u_c]: high forget gate keeps c
+    }
+    for name, want in expected.items():
+        cell = make_cell(name)
+        np.testing.assert_array_equal(np.asarray(retain_bias(cell, m, b)), want, err_msg=name)
+
+
+def test_gate_bias_makes_a_fresh_actor_keep_its_memory():
+    """With gate bias 3 the untrained MGU organism's write gate starts near
+    sig(-3) = 0.047 (so h changes slowly); with 0 it starts near 0.5."""
+    from mbptt_mjx.bptt import Trainer, TrainConfig
+    from mbptt_mjx.organism import OrganismConfig, make_env
+
+    gates = {}
+    for gb in (0.0, 3.0):
+        exp = OrganismConfig(gate_bias=gb)
+        env = make_env(exp)
+        tr = Trainer(env, exp.actor, TrainConfig(batch_size=8, val_episodes=8))
+        params = tr.init_one(jax.random.key(0)).params
+        m = exp.memory_nodes
+        np.testing.assert_array_equal(np.asarray(params[-1]["b"][2 + m:]), -gb * np.ones(m))
+        np.testing.assert_array_equal(np.asarray(params[-1]["b"][:2 + m]), np.zeros(2 + m))
+        s = env.reset(jax.random.key(1))
+        u = tr.policy(params, s.obs)[2:]
+        gates[gb] = float(jnp.mean(jax.nn.sigmoid(u[m:])))
+    assert 0.3 < gates[0.0] < 0.7 and gates[3.0] < 0.1, gates

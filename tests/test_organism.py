@@ -1,6 +1,7 @@
 """The analytic organism, its task, the rollout core and the BPTT trainer."""
 
 import dataclasses
+import types
 
 import jax
 import jax.flatten_util
@@ -142,6 +143,55 @@ def test_bad_configs_are_refused():
         OrganismConfig(memory="rnn")
     with pytest.raises(ValueError, match="lr must be a positive number"):
         TrainConfig(lr=-1.0)
+    with pytest.raises(ValueError, match="unknown sampling 'sobol'; choose one of iid, qmc"):
+        TrainConfig(sampling="sobol")
+    with pytest.raises(ValueError, match="sampling 'qmc' needs an env with a unit-cube start space"):
+        Trainer(types.SimpleNamespace(horizon=5), ActorConfig(), TrainConfig(sampling="qmc"))
+
+
+def test_reset_uniform_maps_the_unit_cube_onto_the_task():
+    poe = make_env(OrganismConfig())  # memory-wrapped, as the trainer sees it
+    s = poe.reset_uniform(jnp.array([0.5, 0.5, 0.5]))
+    np.testing.assert_allclose(np.asarray(s.task.xy), [0.0, 0.0], atol=1e-12)
+    s = poe.reset_uniform(jnp.array([0.0, 1.0, 1.0]))
+    np.testing.assert_allclose(np.asarray(s.task.xy), [-4.0, 4.0])
+    assert float(s.task.z) == pytest.approx(0.5)
+    ref = poe.reset_to(jnp.zeros(2), Food(jnp.array([-4.0, 4.0]), jnp.array(0.5)))
+    np.testing.assert_allclose(np.asarray(s.obs), np.asarray(poe._with_h(ref, poe.cell.init(poe.m)).obs))
+    assert poe.start_dims == 3
+    fixed = OrganismEnv(AnalyticBody(), OrganismTaskConfig(task="fixed"))
+    s = fixed.reset_uniform(jnp.array([0.25, 0.75]))
+    np.testing.assert_allclose(np.asarray(s.body), [-2.0, 2.0])
+    assert fixed.start_dims == 2
+
+
+def test_qmc_training_batches_cover_the_task_evenly():
+    """Every shifted Sobol batch lies in the task's range and its mean food
+    position is far less spread over batches than an i.i.d. batch's (whose
+    standard deviation is 8 / sqrt(12 n) = 0.144 per coordinate at n = 256)."""
+    env = make_env(OrganismConfig())
+    means = {}
+    for sampling in ("iid", "qmc"):
+        tr = Trainer(env, ActorConfig(), TrainConfig(batch_size=256, sampling=sampling))
+        batches = [tr.train_states(jax.random.key(k)) for k in range(40)]
+        xy = np.stack([np.asarray(b.task.xy) for b in batches])  # (40, 256, 2)
+        z = np.stack([np.asarray(b.task.z) for b in batches])
+        assert np.abs(xy).max() <= 4.0 and np.abs(z).max() <= 0.5
+        means[sampling] = xy.mean(axis=1)
+    assert 0.09 < means["iid"].std() < 0.2
+    assert means["qmc"].std() < 0.2 * means["iid"].std(), (means["qmc"].std(), means["iid"].std())
+    # unbiased: the average over shifts is the task's mean (0) within its own noise
+    assert np.abs(means["qmc"].mean(axis=0)).max() < 0.05
+
+
+def test_qmc_training_runs_and_learns():
+    exp = OrganismConfig(task=OrganismTaskConfig(task="fixed"), memory="none")
+    cfg = TrainConfig(iterations=60, batch_size=32, lr=1e-2, eval_every=30, val_episodes=500, sampling="qmc")
+    tr = Trainer(make_env(exp), exp.actor, cfg)
+    ts = tr.init([0])
+    before = float(tr.validate(ts.params)[0][0])
+    _, hist = tr.fit([0], progress=False)
+    assert hist.validation_reward[-1][0] > before + 2.0, (before, hist.validation_reward)
 
 
 def test_omniscient_bound_is_25_21_and_no_policy_beats_it_per_episode(mgu_setup):

@@ -61,6 +61,9 @@ def add_train_options(p: argparse.ArgumentParser, *, default_out: str) -> None:
     g.add_argument("--schedule", choices=["constant", "cosine"], help="learning-rate schedule")
     g.add_argument("--warmup", type=nonneg_int, help="linear learning-rate warm-up iterations")
     g.add_argument("--grad-clip", type=nonneg_float, help="clip the gradient's global norm to this value (0: no clipping)")
+    g.add_argument("--sampling", choices=["iid", "qmc"],
+                   help="training starts: i.i.d. draws (default), or a randomly shifted scrambled Sobol "
+                        "point set (needs an env with a unit-cube start space: the organism)")
     g.add_argument("--eval-every", type=positive_int, help="iterations between validations/checkpoints")
     g.add_argument("--val-episodes", type=positive_int, help="size of the fixed validation set")
     g.add_argument("--devices", type=positive_int,
@@ -76,7 +79,7 @@ def add_train_options(p: argparse.ArgumentParser, *, default_out: str) -> None:
 
 
 TRAIN_FIELDS = ("iterations", "batch_size", "lr", "optimizer", "schedule", "warmup", "grad_clip",
-                "eval_every", "val_episodes")
+                "sampling", "eval_every", "val_episodes")
 
 
 def train_config(args: argparse.Namespace, defaults: Any) -> Any:
@@ -182,7 +185,6 @@ def train_config_from_meta(meta: dict) -> Any:
     from mbptt_mjx.bptt import TrainConfig
 
     return TrainConfig(**meta["train"])
-
 
 
 def init_distributed(args: argparse.Namespace) -> None:

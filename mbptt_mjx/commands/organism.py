@@ -27,6 +27,9 @@ def register(sub: argparse._SubParsersAction) -> None:
                    help="fixed food at the origin (ch. 4), or the partially observable random food pile (ch. 5/6)")
     g.add_argument("--memory", choices=MEMORY_TYPES, default="mgu", help="memory cell inside the env step")
     g.add_argument("--memory-nodes", type=common.nonneg_int, default=20, help="m, memory nodes")
+    g.add_argument("--gate-bias", type=common.nonneg_float, default=0.0,
+                   help="initial bias that makes the memory gates keep their state (MGU/GRU/CARU write "
+                        "gate -B, LSTM forget gate +B); 0 = the thesis's zero biases")
     g.add_argument("--hidden", type=common.positive_int, default=20, help="width of the actor's tanh hidden layer")
     g.add_argument("--shortcuts", action=argparse.BooleanOptionalAction, default=True,
                    help="dense shortcut connections (the output layer also sees the inputs); "
@@ -70,7 +73,7 @@ def experiment_config(args: argparse.Namespace):
             sees_xy=True if args.sees_xy else None, sensor_gain=args.sensor_gain,
         )
         return OrganismConfig(body=args.body, task=task, memory=args.memory,
-                              memory_nodes=args.memory_nodes, actor=ActorConfig(hidden=(args.hidden,), shortcuts=args.shortcuts))
+                              memory_nodes=args.memory_nodes, gate_bias=args.gate_bias, actor=ActorConfig(hidden=(args.hidden,), shortcuts=args.shortcuts))
     except ValueError as e:
         raise CLIError(str(e)) from None
 

@@ -134,6 +134,20 @@ class OrganismEnv:
     def reset(self, key: jax.Array) -> State:
         return self.reset_to(*self.sample_start(key))
 
+    @property
+    def start_dims(self) -> int:
+        """Dimension of the unit cube that `reset_uniform` maps onto starts."""
+        return 2 if self.cfg.task == "fixed" else 3
+
+    def reset_uniform(self, u: jax.Array) -> State:
+        """The episode drawn at the point `u` of [0, 1)^start_dims: the same law
+        as `reset` for uniform `u`, so (quasi-)random point sets can drive it."""
+        c = self.cfg
+        if c.task == "fixed":
+            return self.reset_to(c.start_range * (2.0 * u - 1.0), Food(jnp.zeros((2,)), jnp.zeros(())))
+        food = Food(c.food_range * (2.0 * u[:2] - 1.0), c.food_z_range * (2.0 * u[2] - 1.0))
+        return self.reset_to(jnp.zeros((2,)), food)
+
     def step(self, state: State, action: jax.Array) -> State:
         bstate = self.body.step(state.body, action)
         pos = self.body.position(bstate)
