@@ -124,6 +124,9 @@ def scene_model(m: mujoco.MjModel, food_xy, trail_xy=()) -> mujoco.MjModel:
     return m
 
 
+UNROLL_SUBSTEPS = 4  # up to this many substeps per control step are unrolled (more: a scan)
+
+
 class MJXBody:
     """Point-mass organism body on MJX (see module docstring); the OrganismEnv body protocol.
 
@@ -236,6 +239,12 @@ class MJXBody:
     def step(self, state: MJXState, action: jax.Array) -> MJXState:
         ctrl = self.command(action)
         sub = jax.checkpoint(self.physics_step) if self.checkpoint else self.physics_step
+        if self.substeps <= UNROLL_SUBSTEPS:
+            # Unrolled: no nested loop per control step. On an H200 at batch 1,000 this
+            # made a training iteration 15% faster at the same compile time; no change on a CPU.
+            for _ in range(self.substeps):
+                state = sub(state, ctrl)
+            return state
         state, _ = jax.lax.scan(lambda s, _: (sub(s, ctrl), None), state, None, length=self.substeps)
         return state
 
