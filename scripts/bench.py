@@ -35,17 +35,43 @@ def device_name() -> str:
     return f"{d.platform} ({d.device_kind})"
 
 
-def time_to_target(target: float, body: str, max_seconds: float) -> dict:
-    """Seconds from nothing (compile included) until one seed's validation reward >= target."""
+def parse_overrides(text: str | None) -> dict:
+    """'iterations=2000,sampling=qmc,gate_bias=2' -> {name: value} for TrainConfig
+    and OrganismConfig fields, each value parsed by the type of the field's default."""
     import dataclasses
 
-    from mbptt_mjx.bptt import Trainer
+    from mbptt_mjx.bptt import TrainConfig
+    from mbptt_mjx.organism import OrganismConfig
+
+    fields = {f.name: f.default for cls in (TrainConfig, OrganismConfig) for f in dataclasses.fields(cls)}
+    out = {}
+    for item in filter(None, (text or "").split(",")):
+        name, _, value = item.partition("=")
+        if name not in fields or not value:
+            raise SystemExit(f"bench.py: error: bad override {item!r}; use NAME=VALUE with NAME one of "
+                             f"{', '.join(sorted(fields))}")
+        default = fields[name]
+        kind = float if isinstance(default, float) or default is None else type(default)
+        out[name] = value if value == "none" and default is None else kind(value)
+    return out
+
+
+def time_to_target(target: float, body: str, max_seconds: float, overrides: dict | None = None) -> dict:
+    """Seconds from nothing (compile included) until one seed's validation reward >= target.
+
+    `overrides`: TrainConfig / OrganismConfig fields that replace the defaults."""
+    import dataclasses
+
+    from mbptt_mjx.bptt import TrainConfig, Trainer
     from mbptt_mjx.organism import OrganismConfig, default_train_config, make_env
 
+    overrides = dict(overrides or {})
+    train_names = {f.name for f in dataclasses.fields(TrainConfig)}
     t0 = time.perf_counter()
-    exp = OrganismConfig(body=body)
+    exp = OrganismConfig(body=body, **{k: v for k, v in overrides.items() if k not in train_names})
     cfg = default_train_config(exp)
     cfg = dataclasses.replace(cfg, eval_every=min(cfg.eval_every, 250))
+    cfg = dataclasses.replace(cfg, **{k: v for k, v in overrides.items() if k in train_names})
     trainer = Trainer(make_env(exp), exp.actor, cfg)
     reached, best = {}, {"value": float("-inf"), "iteration": 0}
 
@@ -63,7 +89,7 @@ def time_to_target(target: float, body: str, max_seconds: float) -> dict:
         _, hist = trainer.fit([0], progress=False, callback=cb, stop_at=target)
     except TimeoutError:
         pass
-    return {"body": body, "target": target, "device": device_name(),
+    return {"body": body, "target": target, "device": device_name(), "overrides": overrides,
             "seconds": reached.get("s"), "iteration": reached.get("it"),
             "gave_up_after_s": None if reached else best.get("elapsed_s"),
             "best_validation": best["value"], "best_at_iteration": best["iteration"],
@@ -79,6 +105,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--target", type=float, action="append",
                    help="time-to-target validation rewards (default 23.88 analytic; 23.0 mjx)")
     p.add_argument("--max-seconds", type=float, default=600, help="give up on a time-to-target after this")
+    p.add_argument("--ttt-set", metavar="NAME=VALUE,...",
+                   help="time-to-target: replace default TrainConfig/OrganismConfig fields, e.g. "
+                        "'iterations=2000,sampling=qmc,gate_bias=2' (default: the training defaults)")
     p.add_argument("--maze-trials", type=int, default=10)
     p.add_argument("--maze-episodes", type=int, default=100_000)
     p.add_argument("--json", action="store_true", help="print the result as one JSON object on stdout")
@@ -110,7 +139,8 @@ def main(argv: list[str] | None = None) -> int:
     if "time_to_target" in only:
         bodies = args.bodies.split(",")
         targets = args.target or [23.88 if b == "analytic" else 23.0 for b in bodies]
-        result["time_to_target"] = [time_to_target(t, b, args.max_seconds) for b, t in zip(bodies, targets)]
+        overrides = parse_overrides(args.ttt_set)
+        result["time_to_target"] = [time_to_target(t, b, args.max_seconds, overrides) for b, t in zip(bodies, targets)]
         checkpoint_partial()
     if "bicycle" in only:
         from mbptt_mjx.bench_bicycle import bench_rows as bicycle_rows
