@@ -147,8 +147,9 @@ def test_fast_loop_matches_reference_implementation(memory):
 @pytest.mark.parametrize(
     "config",
     [QConfig(lr=0.1, lr_final=0.001, epsilon=0.3, epsilon_final=0.0), QConfig(epsilon_final=0.0, lam=0.9),
-     QConfig(lam=1.0, max_steps=40)],
-    ids=["decaying-epsilon", "lambda-0.9", "lambda-1-capped"],
+     QConfig(lam=1.0, max_steps=40), QConfig(epsilon_final=0.0, lam=0.5, rule="sarsa"),
+     QConfig(lam=0.0, rule="sarsa", max_steps=40), DEFAULT_CONFIGS["q-memory"]],
+    ids=["decaying-epsilon", "lambda-0.9", "lambda-1-capped", "sarsa-0.5", "sarsa-0-capped", "memory-default"],
 )
 def test_fast_loop_matches_reference_with_epsilon_schedule_and_lambda(memory, config):
     maze = MAZES["long_corridor"]
@@ -158,8 +159,11 @@ def test_fast_loop_matches_reference_with_epsilon_schedule_and_lambda(memory, co
 
 
 def test_memory_default_decays_epsilon_and_thesis_setting_stays_reachable():
-    assert DEFAULT_CONFIGS["q-memory"] == QConfig(lr=0.1, lr_final=0.001, epsilon=0.1, epsilon_final=0.0, lam=0.0)
+    assert DEFAULT_CONFIGS["q-memory"] == QConfig(
+        lr=0.1, lr_final=0.001, epsilon=0.1, epsilon_final=0.0, lam=0.5, rule="sarsa"
+    )
     assert DEFAULT_CONFIGS["q"].epsilon_final is None and DEFAULT_CONFIGS["wall-follower"].epsilon_final is None
+    assert DEFAULT_CONFIGS["q"].rule == "q-learning" and DEFAULT_CONFIGS["q"].lam == 0.0
     maze = MAZES["t_shaped"]
     # epsilon_final equal to epsilon is the constant schedule, bit for bit
     a = train_tabular(maze, True, 300, seed=2, config=QConfig(epsilon=0.1, epsilon_final=None))
@@ -183,10 +187,73 @@ def test_lambda_one_is_the_monte_carlo_return(impl):
     assert sorted(q1.tolist())[0] == pytest.approx(-1.0)
 
 
+# SARSA(lambda): the next state's value in the lambda-return is Q(s', a') of the action taken next,
+# not max_a Q(s', a). Start (1, 1) of CORRIDOR, exit (1, 3): the greedy episode is E, E. With
+# Q(s1 = (1, 2, 0000)) = [-0.2, -0.2, -0.2, 0] (E greedy), lr 0.5, gamma 0.9, lambda 0.5, backwards:
+#   step 1 (terminal): Q(s1, E) = 0 + 0.5 (-1 - 0) = -0.5, G_1 = -1
+#   step 0: SARSA   G_0 = -1 + 0.9 (0.5 Q(s1, E) + 0.5 G_1) = -1 + 0.9 (-0.25 - 0.5) = -1.675
+#           Q-learn G_0 = -1 + 0.9 (0.5 max Q(s1) + 0.5 G_1) = -1 + 0.9 (-0.1 - 0.5) = -1.54
+#   Q(s0, E) = 0.5 G_0: -0.8375 (SARSA), -0.77 (Q-learning)
+# SARSA with lambda 0 is the one-step target r + gamma Q(s1, E), applied at the episode's end:
+#   G_0 = -1 + 0.9 (-0.5) = -1.45, Q(s0, E) = -0.725 (online Q-learning would give 0.5 (-1 + 0.9 * 0) = -0.5).
+@pytest.mark.parametrize("impl", [train_tabular, train_reference])
+@pytest.mark.parametrize(
+    "rule, lam, expect",
+    [("sarsa", 0.5, -0.8375), ("q-learning", 0.5, -0.77), ("sarsa", 0.0, -0.725), ("q-learning", 0.0, -0.5)],
+)
+def test_sarsa_lambda_return_by_hand(impl, rule, lam, expect):
+    Q0 = _greedy_init(True, E)
+    Q0[1, 2, 0, 0, 0, 0] = [-0.2, -0.2, -0.2, 0.0]
+    cfg = QConfig(lr=0.5, lr_final=None, gamma=0.9, epsilon=0.0, lam=lam, rule=rule)
+    Q = impl(CORRIDOR, True, 1, seed=0, config=cfg, q_init=Q0)
+    assert Q[1, 1, 0, 0, 0, 0, E] == pytest.approx(expect)
+    assert Q[1, 2, 0, 0, 0, 0].tolist() == pytest.approx([-0.2, -0.2, -0.2, -0.5])  # terminal step: -1 * lr
+    Q[1, 1, 0, 0, 0, 0, E] = Q0[1, 1, 0, 0, 0, 0, E]
+    Q[1, 2, 0, 0, 0, 0] = Q0[1, 2, 0, 0, 0, 0]
+    np.testing.assert_array_equal(Q, Q0)  # nothing else changed
+
+
+def test_sarsa_at_the_time_limit_bootstraps_from_the_greedy_value():
+    # capped after one step at s1 = (1, 2, 0000): no next action, so the target is r + gamma max_a Q(s1, a)
+    Q0 = _greedy_init(True, E)
+    Q0[1, 2, 0, 0, 0, 0] = [-3.0, -2.0, -4.0, -5.0]
+    for impl in (train_tabular, train_reference):
+        cfg = QConfig(lr=0.5, lr_final=None, epsilon=0.0, lam=0.5, rule="sarsa", max_steps=1)
+        Q = impl(CORRIDOR, True, 1, seed=0, config=cfg, q_init=Q0)
+        assert Q[1, 1, 0, 0, 0, 0, E] == pytest.approx(0.5 * (-1 + 0.9 * -2.0))
+
+
+def test_unknown_rule_is_refused():
+    with pytest.raises(ValueError, match="unknown update rule 'td'; expected one of q-learning, sarsa"):
+        QConfig(rule="td")
+
+
+def test_memory_default_fixes_the_long_corridor_bump():
+    # docs/maze.md: one-step Q-learning keeps a wall bump at (1, 4) on the long corridor (31) in some runs;
+    # the SARSA(0.5) default reaches 30 (20,000 episodes, seeds 0-3; the one-step rule gives 30, 31, 30, 31)
+    maze = MAZES["long_corridor"]
+    one_step = QConfig(lr=0.1, lr_final=0.001, epsilon=0.1, epsilon_final=0.0)
+    new, old = [], []
+    for seed in range(4):
+        new.append(evaluate("q-memory", maze, train_tabular(maze, True, 20_000, seed, DEFAULT_CONFIGS["q-memory"])).total)
+        old.append(evaluate("q-memory", maze, train_tabular(maze, True, 20_000, seed, one_step)).total)
+    assert new == [30] * 4 and max(old) > 30, (new, old)
+
+
 def test_decaying_epsilon_learns_optimal_tours_of_small_mazes():
+    # one-step Q-learning with the decaying rate and epsilon (the previous q-memory default)
+    one_step = QConfig(lr=0.1, lr_final=0.001, epsilon=0.1, epsilon_final=0.0)
     for name, optimum in [("small_corridor", 4), ("t_shaped", 16), ("cross", 32)]:
         maze = MAZES[name]
-        Q = train_tabular(maze, True, 10_000, seed=1, config=DEFAULT_CONFIGS["q-memory"])
+        Q = train_tabular(maze, True, 10_000, seed=1, config=one_step)
+        assert evaluate("q-memory", maze, Q).total == optimum, name
+
+
+def test_memory_default_learns_optimal_tours_of_the_four_small_mazes():
+    # the table's training length (100,000 episodes), one seed; about 3 s
+    for name, optimum in [("small_corridor", 4), ("long_corridor", 30), ("t_shaped", 16), ("cross", 32)]:
+        maze = MAZES[name]
+        Q = train_tabular(maze, True, 100_000, seed=1, config=DEFAULT_CONFIGS["q-memory"])
         assert evaluate("q-memory", maze, Q).total == optimum, name
 
 

@@ -7,6 +7,7 @@ import json
 import pytest
 
 from mbptt_mjx.cli import main
+from mbptt_mjx.maze import QConfig
 
 
 def test_optimal_json(capsys):
@@ -88,8 +89,13 @@ def test_epsilon_final_and_lam_options(capsys):
     from mbptt_mjx.maze.cli import _config
     import argparse
 
-    base = dict(lr=None, lr_final=None, gamma=0.9, epsilon=0.1, epsilon_final=None, lam=None)
-    assert _config(argparse.Namespace(**base), "q-memory").epsilon_final == 0.0  # the default
+    base = dict(lr=None, lr_final=None, gamma=0.9, epsilon=0.1, epsilon_final=None, lam=None, rule=None)
+    default = _config(argparse.Namespace(**base), "q-memory")
+    assert default.epsilon_final == 0.0 and default.rule == "sarsa" and default.lam == 0.5  # the defaults
+    thesis = _config(argparse.Namespace(**{**base, "lr": 0.01, "lr_final": "none", "epsilon_final": "none",
+                                           "lam": 0.0, "rule": "q-learning"}), "q-memory")
+    assert thesis == QConfig(lr=0.01, lr_final=None, epsilon=0.1, epsilon_final=None, lam=0.0, rule="q-learning")
+    assert _config(argparse.Namespace(**base), "q").rule == "q-learning"
     assert _config(argparse.Namespace(**{**base, "epsilon_final": "none"}), "q-memory").epsilon_final is None
     cfg = _config(argparse.Namespace(**{**base, "epsilon_final": "0.02", "lam": 0.9}), "q")
     assert cfg.epsilon_final == 0.02 and cfg.lam == 0.9
@@ -97,3 +103,6 @@ def test_epsilon_final_and_lam_options(capsys):
     assert "--epsilon-final must be in [0, 1] or 'none', got 2.0" in capsys.readouterr().err
     assert main(["maze", "table", "--lam", "1.5"]) == 2
     assert "--lam must be in [0, 1], got 1.5" in capsys.readouterr().err
+    assert main(["maze", "table", "--rule", "td"]) == 2
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "--rule must be one of q-learning, sarsa, got 'td'" in err[0]

@@ -7,7 +7,7 @@ import json
 import sys
 from pathlib import Path
 
-from .learn import ALGOS, DEFAULT_CONFIGS, QConfig, evaluate, train_tabular, train_wall_follower
+from .learn import ALGOS, DEFAULT_CONFIGS, RULES, QConfig, evaluate, train_tabular, train_wall_follower
 from .mazes import MAZES, Maze, MazeFormatError, load_maze
 from .table import THESIS, WALL_ITERATIONS, _maze_id, _seed, markdown_table, run_table
 
@@ -68,8 +68,11 @@ def _config(args, algo: str) -> QConfig:
     lam = base.lam if args.lam is None else args.lam
     if not 0.0 <= lam <= 1.0:
         raise _error(f"--lam must be in [0, 1], got {lam}")
+    rule = base.rule if args.rule is None else args.rule
+    if rule not in RULES:
+        raise _error(f"--rule must be one of {', '.join(RULES)}, got {rule!r}")
     return QConfig(
-        lr=lr, lr_final=final, gamma=args.gamma, epsilon=args.epsilon, epsilon_final=eps_final, lam=lam
+        lr=lr, lr_final=final, gamma=args.gamma, epsilon=args.epsilon, epsilon_final=eps_final, lam=lam, rule=rule
     )
 
 
@@ -237,9 +240,16 @@ def register(subparsers) -> None:
             "--lam",
             type=float,
             default=None,
-            help="q and q-memory: 0 (default) is one-step Q-learning updated every step, as in the thesis; "
-            "above 0 each episode is updated backwards at its end towards the lambda-return "
-            "(1 = Monte-Carlo return); the wall follower ignores it",
+            help="q and q-memory: lambda of the lambda-return each episode is updated with, backwards at its "
+            "end (1 = Monte-Carlo return); 0 with --rule q-learning is one-step Q-learning updated every step, "
+            "as in the thesis; default 0.5 for q-memory, 0 for q; the wall follower ignores it",
+        )
+        q.add_argument(
+            "--rule",
+            default=None,
+            help="q and q-memory: the next state's value in the target: 'sarsa' = Q(s', a') of the action "
+            "taken next (SARSA(lambda), the default for q-memory), 'q-learning' = max_a Q(s', a) (the thesis; "
+            "the default for q); the wall follower ignores it",
         )
 
     t = sub.add_parser(

@@ -13,10 +13,13 @@ Three learners share one epsilon-greedy Q-learning loop (eqs. 3.9, 3.10):
     North each episode and is updated after every step, bump or not. It is
     trained on the cross maze only and evaluated on every maze.
 
-The update after action ``a`` from ``s`` to ``s'`` with reward ``r = -1`` is
-``Q[s, a] += lr * (r + gamma * max_a' Q[s', a'] - Q[s, a])``, with the
-bootstrap term dropped when ``s'`` is the exit (terminal). Hitting the
-500-step cap is a time limit, not a terminal state, so it bootstraps.
+The thesis's update after action ``a`` from ``s`` to ``s'`` with reward
+``r = -1`` is ``Q[s, a] += lr * (r + gamma * max_a' Q[s', a'] - Q[s, a])``,
+with the bootstrap term dropped when ``s'`` is the exit (terminal). Hitting
+the 500-step cap is a time limit, not a terminal state, so it bootstraps.
+``QConfig.lam`` and ``QConfig.rule`` select instead an episode-end
+lambda-return with a Q-learning (max) or SARSA bootstrap; memory Q-learning's
+default is SARSA(0.5) (docs/maze.md).
 
 Greedy choices break ties uniformly at random while training. The frozen
 evaluation policy (sec. 3.4) is greedy with no exploration; it breaks ties by
@@ -40,6 +43,7 @@ from .env import MAX_STEPS, REWARD, MazeEnv, transitions, wall_codes
 from .mazes import CROSS, Cell, Maze
 
 ALGOS = ("q-memory", "q", "wall-follower")
+RULES = ("q-learning", "sarsa")
 # bit of action a in the 4-bit memory code: code = cN*8 + cS*4 + cW*2 + cE,
 # which is the C-order index of Q[y, x, cN, cS, cW, cE, :].
 _BIT = (8, 4, 2, 1)
@@ -65,11 +69,25 @@ class QConfig:
     max_steps: int = MAX_STEPS
     """Step budget of one episode."""
     lam: float = 0.0
-    """Lambda of the episode's lambda-return. 0 is one-step Q-learning updated
-    after every step (eq. 3.10, the thesis). Above 0 (``q``/``q-memory`` only)
-    the episode is updated backwards at its end towards the lambda-return
-    ``G_t = r + gamma ((1 - lam) max_a Q(s_{t+1}, a) + lam G_{t+1})`` (1 = the
-    Monte-Carlo return), which leans less on the values of aliased states."""
+    """Lambda of the episode's lambda-return. 0 with ``rule="q-learning"`` is
+    one-step Q-learning updated after every step (eq. 3.10, the thesis). Above 0,
+    or with ``rule="sarsa"`` (``q``/``q-memory`` only), the episode is updated
+    backwards at its end towards the lambda-return
+    ``G_t = r + gamma ((1 - lam) B_{t+1} + lam G_{t+1})`` (1 = the Monte-Carlo
+    return), which leans less on the values of aliased states; ``B`` is set by
+    ``rule``."""
+    rule: str = "q-learning"
+    """The bootstrap value ``B_{t+1}`` of the next state in the target:
+    ``"q-learning"`` uses ``max_a Q(s_{t+1}, a)`` (off-policy, the thesis);
+    ``"sarsa"`` uses ``Q(s_{t+1}, a_{t+1})`` of the action actually taken next
+    (on-policy SARSA(lambda), episode-end lambda-return; Loch & Singh 1998
+    found Sarsa(lambda) good for memoryless policies in partially observable
+    problems). At the 500-step time limit both bootstrap from
+    ``max_a Q(s_T, a)`` (no next action is taken). The wall follower ignores it."""
+
+    def __post_init__(self) -> None:
+        if self.rule not in RULES:
+            raise ValueError(f"unknown update rule {self.rule!r}; expected one of {', '.join(RULES)}")
 
 
 # The wall follower keeps appendix 1's constant rate (it does best with it).
@@ -80,8 +98,11 @@ WALL_CONFIG = QConfig(lr=0.1, lr_final=None)
 PLAIN_CONFIG = QConfig(lr=0.1, lr_final=None)
 # Defaults per algorithm (docs/maze.md, "Learning rate").
 # Memory Q-learning decays both the rate (0.1 -> 0.001) and epsilon (0.1 -> 0)
-# linearly over training (docs/maze.md, "Learning rate and exploration").
-MEMORY_CONFIG = QConfig(lr=0.1, lr_final=0.001, epsilon=0.1, epsilon_final=0.0)
+# linearly over training (docs/maze.md, "Learning rate and exploration") and
+# updates with SARSA(0.5)'s episode-end lambda-return (docs/maze.md, "The
+# update rule: SARSA(lambda = 0.5)"). The thesis's exact setting is
+# QConfig(lr=0.01, lr_final=None, epsilon_final=None, lam=0.0, rule="q-learning").
+MEMORY_CONFIG = QConfig(lr=0.1, lr_final=0.001, epsilon=0.1, epsilon_final=0.0, lam=0.5, rule="sarsa")
 DEFAULT_CONFIGS = {"q-memory": MEMORY_CONFIG, "q": PLAIN_CONFIG, "wall-follower": WALL_CONFIG}
 
 
@@ -142,6 +163,7 @@ def train_tabular(
     lr0, lr1 = lr, (lr if config.lr_final is None else config.lr_final)
     eps0, eps1 = eps, (eps if config.epsilon_final is None else config.epsilon_final)
     lam = config.lam
+    sarsa = config.rule == "sarsa"
     C = [0] * n_cells
     for ep in range(episodes):
         goal = exits[ep % n_exits]
@@ -153,7 +175,7 @@ def train_tabular(
             C = [0] * n_cells
         cell = start
         q = Q[cell * per_cell]  # Q[s, :] of the current state
-        if lam > 0.0:
+        if lam > 0.0 or sarsa:
             # act with the values frozen for the episode, then update backwards
             # towards the lambda-return (the states and actions are recorded)
             qs, acts = [], []
@@ -185,7 +207,8 @@ def train_tabular(
                 qt = qs[t]
                 a = acts[t]
                 qt[a] += lr * (G - qt[a])
-                G = R + gamma * ((1.0 - lam) * max(qt) + lam * G)
+                # the target of step t - 1 bootstraps from s_t (just updated)
+                G = R + gamma * ((1.0 - lam) * (qt[a] if sarsa else max(qt)) + lam * G)
             continue
         m = max(q)  # kept equal to max(q): the next state's max is reused
         for _ in range(max_steps):
@@ -219,7 +242,7 @@ def train_wall_follower(
 ) -> np.ndarray:
     """Train the wall-following Q-learner; returns Q of shape (2, 2, 2, 2, 4, 4).
 
-    One-step Q-learning only (``config.lam`` is ignored).
+    One-step Q-learning only (``config.lam`` and ``config.rule`` are ignored).
 
     The thesis trains on the cross maze for 20,000 iterations of all four
     exits, i.e. ``episodes = 80_000``.
@@ -339,6 +362,7 @@ def train_reference(
 
     lr1 = config.lr if config.lr_final is None else config.lr_final
     eps1 = config.epsilon if config.epsilon_final is None else config.epsilon_final
+    offline = config.lam > 0.0 or config.rule == "sarsa"  # the episode-end lambda-return
     for ep in range(episodes):
         lr = config.lr + (lr1 - config.lr) * ep / max(1, episodes - 1) if lr1 != config.lr else config.lr
         eps = (
@@ -357,20 +381,24 @@ def train_reference(
                 a = _pick([float(v) for v in Q[s]], rng.random)  # eq. 3.9
             pos, r, done, _ = env.step(a)  # C updated inside (eq. 3.5)
             s2 = s_of()
-            if config.lam > 0.0:
+            if offline:
                 episode.append((s, a, r))
             else:
                 target = r if pos == env.exit else r + config.gamma * Q[s2].max()
                 Q[s + (a,)] += lr * (target - Q[s + (a,)])  # eq. 3.10
             s = s2
-        if config.lam > 0.0:
-            # backwards at the episode's end: G_t = r + gamma ((1 - lam) max Q(s_{t+1}) + lam G_{t+1})
+        if offline:
+            # backwards at the episode's end: G_t = r + gamma ((1 - lam) B_{t+1} + lam G_{t+1}),
+            # B_{t+1} = max_a Q(s_{t+1}, a) (Q-learning) or Q(s_{t+1}, a_{t+1}) (SARSA)
             reached = env.pos == env.exit
             G = 0.0 if reached else float(Q[s].max())  # value after the last step
             for t in range(len(episode) - 1, -1, -1):
                 st, a, r = episode[t]
-                G = r + config.gamma * G if t == len(episode) - 1 else r + config.gamma * (
-                    (1.0 - config.lam) * float(Q[episode[t + 1][0]].max()) + config.lam * G
-                )
+                if t == len(episode) - 1:
+                    G = r + config.gamma * G
+                else:
+                    s1, a1, _ = episode[t + 1]
+                    B = float(Q[s1 + (a1,)]) if config.rule == "sarsa" else float(Q[s1].max())
+                    G = r + config.gamma * ((1.0 - config.lam) * B + config.lam * G)
                 Q[st + (a,)] += lr * (G - Q[st + (a,)])
     return Q
