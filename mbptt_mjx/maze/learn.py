@@ -49,6 +49,12 @@ RULES = ("q-learning", "sarsa")
 _BIT = (8, 4, 2, 1)
 
 
+def _linear(v0: float, v1: float | None, ep: int, episodes: int) -> float:
+    """A linear schedule from ``v0`` (first episode) to ``v1`` (last) at episode
+    ``ep``; ``v1`` None (or equal to ``v0``) keeps ``v0``."""
+    return v0 if v1 is None or v1 == v0 else v0 + (v1 - v0) * ep / max(1, episodes - 1)
+
+
 @dataclass(frozen=True)
 class QConfig:
     """Hyper-parameters of the tabular learners (sec. 3.3 / appendix 1)."""
@@ -89,6 +95,12 @@ class QConfig:
         if self.rule not in RULES:
             raise ValueError(f"unknown update rule {self.rule!r}; expected one of {', '.join(RULES)}")
 
+    def schedule(self, ep: int, episodes: int) -> tuple[float, float]:
+        """(learning rate, epsilon) of episode ``ep`` of ``episodes``: each moves
+        linearly from its start value to its final one (constant when that is None)."""
+        return (_linear(self.lr, self.lr_final, ep, episodes),
+                _linear(self.epsilon, self.epsilon_final, ep, episodes))
+
 
 # The wall follower keeps appendix 1's constant rate (it does best with it).
 WALL_CONFIG = QConfig(lr=0.1, lr_final=None)
@@ -121,7 +133,11 @@ class Evaluation:
 
 
 def _pick(q: list[float], rand) -> int:
-    """Greedy action of ``q`` (4 values), ties broken uniformly at random."""
+    """Greedy action of ``q`` (4 values), ties broken uniformly at random.
+
+    The training loops below inline this choice (with the max kept from the
+    previous step) because a call per step costs them about 20% of their time;
+    ``train_reference`` uses this function and the tests hold the two equal."""
     m = max(q)
     if q.count(m) == 1:
         return q.index(m)
@@ -144,7 +160,7 @@ def train_tabular(
     """
     rng = random.Random(seed)
     rand = rng.random
-    lr, gamma, eps, max_steps = config.lr, config.gamma, config.epsilon, config.max_steps
+    gamma, max_steps = config.gamma, config.max_steps
     trans = transitions(maze)
     W = maze.width
     n_cells = maze.height * W
@@ -160,17 +176,12 @@ def train_tabular(
     else:
         Q = np.asarray(q_init, dtype=np.float64).reshape(n_cells * per_cell, 4).tolist()
     R = REWARD
-    lr0, lr1 = lr, (lr if config.lr_final is None else config.lr_final)
-    eps0, eps1 = eps, (eps if config.epsilon_final is None else config.epsilon_final)
     lam = config.lam
     sarsa = config.rule == "sarsa"
     C = [0] * n_cells
     for ep in range(episodes):
         goal = exits[ep % n_exits]
-        if lr1 != lr0:
-            lr = lr0 + (lr1 - lr0) * ep / max(1, episodes - 1)
-        if eps1 != eps0:
-            eps = eps0 + (eps1 - eps0) * ep / max(1, episodes - 1)
+        lr, eps = config.schedule(ep, episodes)
         if memory:
             C = [0] * n_cells
         cell = start
@@ -249,7 +260,7 @@ def train_wall_follower(
     """
     rng = random.Random(seed)
     rand = rng.random
-    lr, gamma, eps, max_steps = config.lr, config.gamma, config.epsilon, config.max_steps
+    gamma, max_steps = config.gamma, config.max_steps
     trans = transitions(maze)
     wcode = wall_codes(maze)
     W = maze.width
@@ -259,14 +270,9 @@ def train_wall_follower(
     n_exits = len(exits)
     Q = [[0.0] * 4 for _ in range(16 * 4)]  # Q[wall code * 4 + previous action][a]
     R = REWARD
-    lr0, lr1 = lr, (lr if config.lr_final is None else config.lr_final)
-    eps0, eps1 = eps, (eps if config.epsilon_final is None else config.epsilon_final)
     for ep in range(episodes):
         goal = exits[ep % n_exits]
-        if lr1 != lr0:
-            lr = lr0 + (lr1 - lr0) * ep / max(1, episodes - 1)
-        if eps1 != eps0:
-            eps = eps0 + (eps1 - eps0) * ep / max(1, episodes - 1)
+        lr, eps = config.schedule(ep, episodes)
         cell = start
         q = Q[wcode[cell] * 4 + 0]  # previous action starts as North
         m = max(q)
@@ -360,16 +366,9 @@ def train_reference(
     def s_of() -> tuple[int, ...]:
         return env.state() if memory else env.pos
 
-    lr1 = config.lr if config.lr_final is None else config.lr_final
-    eps1 = config.epsilon if config.epsilon_final is None else config.epsilon_final
     offline = config.lam > 0.0 or config.rule == "sarsa"  # the episode-end lambda-return
     for ep in range(episodes):
-        lr = config.lr + (lr1 - config.lr) * ep / max(1, episodes - 1) if lr1 != config.lr else config.lr
-        eps = (
-            config.epsilon + (eps1 - config.epsilon) * ep / max(1, episodes - 1)
-            if eps1 != config.epsilon
-            else config.epsilon
-        )
+        lr, eps = config.schedule(ep, episodes)
         env.reset()
         s = s_of()
         done = False
