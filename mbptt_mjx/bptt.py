@@ -187,6 +187,7 @@ class Trainer:
         if cfg.sampling == "qmc" and not hasattr(env, "start_dims"):
             raise ValueError(f"sampling 'qmc' needs an env with a unit-cube start space (start_dims, "
                              f"reset_uniform); {type(env).__name__} has none: use sampling 'iid'")
+        self._qmc = self._qmc_points() if cfg.sampling == "qmc" else None
         self.optimizer = make_optimizer(cfg)
         self.policy: Policy = lambda params, obs: apply_actor(actor, params, obs)
         self._chunk = jax.jit(jax.vmap(self._chunk_one, in_axes=(0, None)), static_argnums=1)
@@ -213,10 +214,11 @@ class Trainer:
         n = self.cfg.batch_size
         if self.cfg.sampling == "iid":
             return self.batch_states(key, n)
-        u = jnp.mod(self._qmc_points() + jax.random.uniform(key, (self.env.start_dims,)), 1.0)
+        u = jnp.mod(self._qmc + jax.random.uniform(key, (self.env.start_dims,)), 1.0)
         return self._shard(jax.vmap(self.env.reset_uniform)(u), n)
 
-    def _qmc_points(self) -> jax.Array:
+    def _qmc_points(self) -> np.ndarray:
+        """The fixed scrambled Sobol set (batch_size, start_dims) that every "qmc" batch shifts."""
         import warnings
 
         from scipy.stats import qmc
@@ -224,7 +226,7 @@ class Trainer:
         with warnings.catch_warnings():  # n need not be a power of 2 for an unbiased rotated set
             warnings.simplefilter("ignore")
             pts = qmc.Sobol(self.env.start_dims, scramble=True, seed=0).random(self.cfg.batch_size)
-        return jnp.asarray(pts, jnp.float32)
+        return pts.astype(np.float32)
 
     def _shard(self, states: State, n: int) -> State:
         if self.mesh.devices.size == 1 or n % self.mesh.devices.size:
