@@ -97,10 +97,16 @@ class TrainConfig:
     val_seed: int = 20231  # the same validation set for every run
     truncate: int | None = None  # truncated-BPTT window (None: full BPTT)
     sampling: str = "iid"  # training starts: "iid" or "qmc" (randomly shifted scrambled Sobol points)
+    # Divergence guard: after each chunk every seed is scored on a fixed *monitor* set
+    # (not the validation set); a seed whose score fell more than `rollback` below its
+    # best so far gets its best parameters and optimiser moments back (see Trainer.fit).
+    rollback: float | None = None
+    monitor_episodes: int = 2000
+    monitor_seed: int = 20232
     keep_checkpoints: int = 3
 
     def __post_init__(self):
-        for name in ("iterations", "batch_size", "eval_every", "val_episodes"):
+        for name in ("iterations", "batch_size", "eval_every", "val_episodes", "monitor_episodes"):
             v = getattr(self, name)
             if not isinstance(v, (int, np.integer)) or v <= 0:
                 raise ValueError(f"{name.replace('_', '-')} must be a positive integer, got {v!r}")
@@ -114,6 +120,8 @@ class TrainConfig:
             raise ValueError(f"grad-clip must be positive, got {self.grad_clip!r}")
         if self.sampling not in SAMPLINGS:
             raise ValueError(f"unknown sampling {self.sampling!r}; choose one of {', '.join(SAMPLINGS)}")
+        if self.rollback is not None and not (self.rollback > 0 and math.isfinite(self.rollback)):
+            raise ValueError(f"rollback must be a positive drop of the monitor return (or None: off), got {self.rollback!r}")
         if self.truncate is not None and self.truncate <= 0:
             raise ValueError(f"truncate must be a positive window, got {self.truncate!r}")
 
@@ -149,6 +157,10 @@ class History:
     validation_survival: list[list[float]] = dataclasses.field(default_factory=list)
     train_return: list[list[float]] = dataclasses.field(default_factory=list)
     wall_time: list[float] = dataclasses.field(default_factory=list)  # seconds since start
+    # divergence guard (cfg.rollback): monitor-set return per point per seed (after any
+    # rollback), and [iteration, seed, return that triggered it] of every rollback
+    monitor_reward: list[list[float]] = dataclasses.field(default_factory=list)
+    rollbacks: list[list[float]] = dataclasses.field(default_factory=list)
 
     def to_json(self) -> dict:
         return dataclasses.asdict(self)
@@ -192,7 +204,12 @@ class Trainer:
         self.policy: Policy = lambda params, obs: apply_actor(actor, params, obs)
         self._chunk = jax.jit(jax.vmap(self._chunk_one, in_axes=(0, None)), static_argnums=1)
         self._validate = jax.jit(jax.vmap(self._evaluate, in_axes=(0, None)))
+        # Set-up runs compiled too: dispatched op by op, initialising the params and
+        # drawing the validation set cost seconds on a GPU (each op compiles alone).
+        self._init = jax.jit(jax.vmap(lambda seed: self.init_one(jax.random.key(seed))))
+        self._draw = jax.jit(self._draw_states, static_argnums=1)
         self._val_states = None
+        self._mon_states = None
 
     # ---- pure pieces -------------------------------------------------------
     def init_one(self, seed_key: jax.Array) -> TrainState:
@@ -204,6 +221,9 @@ class Trainer:
 
     def batch_states(self, key: jax.Array, n: int) -> State:
         """`n` episodes drawn i.i.d. from `key` (validation, evaluation, iid training)."""
+        return self._draw(key, int(n))
+
+    def _draw_states(self, key: jax.Array, n: int) -> State:
         return self._shard(jax.vmap(self.env.reset)(jax.random.split(key, n)), n)
 
     def train_states(self, key: jax.Array) -> State:
@@ -267,13 +287,27 @@ class Trainer:
 
     # ---- driver ------------------------------------------------------------
     def init(self, seeds: Sequence[int]) -> TrainState:
-        keys = jnp.stack([jax.random.key(int(s)) for s in seeds])
-        return jax.vmap(self.init_one)(keys)
+        """Seed-stacked initial TrainStates; seed s starts from `jax.random.key(s)`."""
+        seeds = [int(s) for s in seeds]
+        if all(0 <= s < 2**31 for s in seeds):  # one compiled call
+            return self._init(jnp.asarray(seeds, jnp.int32))
+        return jax.vmap(self.init_one)(jnp.stack([jax.random.key(s) for s in seeds]))
 
     def validation_states(self) -> State:
         if self._val_states is None:
             self._val_states = self.batch_states(jax.random.key(self.cfg.val_seed), self.cfg.val_episodes)
         return self._val_states
+
+    def monitor_states(self) -> State:
+        """The divergence guard's fixed set (cfg.monitor_seed): never the validation set,
+        so that the reported validation reward is not selected on."""
+        if self._mon_states is None:
+            self._mon_states = self.batch_states(jax.random.key(self.cfg.monitor_seed), self.cfg.monitor_episodes)
+        return self._mon_states
+
+    def monitor(self, params: Any) -> np.ndarray:
+        """Per-seed mean return on the monitor set."""
+        return np.asarray(self._validate(params, self.monitor_states())[0])
 
     def validate(self, params: Any) -> tuple[np.ndarray, np.ndarray]:
         """Per-seed (mean return, mean survival) on the fixed validation set."""
@@ -297,9 +331,13 @@ class Trainer:
         `meta` is stored in each checkpoint (what is needed to rebuild the run).
         """
         cfg = self.cfg
+        found = ckpt.list_checkpoints(out_dir) if resume and out_dir is not None else []
+        # A fresh run compiles its first chunk and the validation pass on background
+        # threads from abstract shapes, while this thread initialises the seeds and
+        # draws the validation sets (on one device; otherwise everything compiles on first use).
+        pre = _Precompiled(self, len(seeds)) if not found and self.mesh.devices.size == 1 else None
         ts, hist, it = self.init(seeds), History(), 0
         start = time.perf_counter()
-        found = ckpt.list_checkpoints(out_dir) if resume and out_dir is not None else []
         if found:
             path = found[-1]
             info = ckpt.load_meta(path)
@@ -311,22 +349,26 @@ class Trainer:
             hist = History(**info["history"])
             it = int(info["iteration"])
             start -= hist.wall_time[-1] if hist.wall_time else 0.0
+        guard = _Guard(cfg.rollback, ts, found[-1] if found else None) if cfg.rollback is not None else None
         bar = _progress(total=cfg.iterations, initial=it, enabled=progress)
-        warm = self._compile_validation_async(ts.params) if it < cfg.iterations else None
         try:
             while it < cfg.iterations:
                 n = min(cfg.eval_every, cfg.iterations - it)
-                new_ts, train_ret = self._chunk(ts, n)
-                if warm is not None:
-                    warm.result()
-                    warm = None
+                new_ts, train_ret = pre.chunk(ts, n) if pre is not None else self._chunk(ts, n)
                 if not all(bool(jnp.all(jnp.isfinite(x))) for x in jax.tree_util.tree_leaves(new_ts.params)):
                     raise NonFiniteError(
                         f"parameters became NaN/inf between iterations {it} and {it + n}; "
                         "the last good checkpoint is kept (try a smaller --lr or --grad-clip)"
                     )
                 ts, it = new_ts, it + n
-                val_r, val_s = self.validate(ts.params)
+                if guard is not None:
+                    score = pre.evaluate(ts.params, self.monitor_states())[0] if pre else self.monitor(ts.params)
+                    ts, mon = guard.check(ts, np.asarray(score), it, hist)
+                    hist.monitor_reward.append(mon.tolist())
+                if pre is not None:
+                    val_r, val_s = (np.asarray(x) for x in pre.evaluate(ts.params, self.validation_states()))
+                else:
+                    val_r, val_s = self.validate(ts.params)
                 hist.iteration.append(it)
                 hist.validation_reward.append(val_r.tolist())
                 hist.validation_survival.append(val_s.tolist())
@@ -336,7 +378,10 @@ class Trainer:
                     m = dict(meta or {}, seeds=[int(s) for s in seeds], iteration=it,
                              train=dataclasses.asdict(cfg), actor=dataclasses.asdict(self.actor),
                              history=hist.to_json())
-                    ckpt.save(ckpt.checkpoint_path(out_dir, it), ts, m)
+                    if guard is not None:
+                        m["guard_best"] = guard.best_value.tolist()
+                    ckpt.save(ckpt.checkpoint_path(out_dir, it), ts, m,
+                              extra=None if guard is None else guard.best)
                     ckpt.prune(out_dir, cfg.keep_checkpoints)
                 bar.update(n)
                 bar.set_postfix(val=f"{val_r.mean():.3f}", best=f"{val_r.max():.3f}")
@@ -348,26 +393,95 @@ class Trainer:
             bar.close()
         return ts, hist
 
-    def _compile_validation_async(self, params: Any):
-        """Compile the validation pass on a background thread while the first
-        training chunk compiles: XLA releases the GIL while it compiles, so the
-        two compilations overlap (on the MJX body this saves seconds). The
-        jit's cache then holds the executable. A failure here is ignored: the
-        first real validation compiles again and raises it where it belongs."""
+
+class _Precompiled:
+    """The first training chunk and the validation (and monitor) passes of a fresh
+    `Trainer.fit`, compiled ahead of time on background threads from abstract
+    shapes. XLA releases the GIL while it compiles, so this overlaps with the
+    seeds' initialisation, the drawing of the validation sets and each other (on
+    the MJX body on a GPU that is seconds of start-up), and the executables run
+    without any tracing later. A compile that fails here is not raised: the
+    plain jitted function then compiles again and raises it where it belongs."""
+
+    def __init__(self, trainer: "Trainer", n_seeds: int):
         from concurrent.futures import ThreadPoolExecutor
 
-        states = self.validation_states()
-
-        def compile_():
-            try:
-                self._validate.lower(params, states).compile()
-            except Exception:  # noqa: BLE001 - an optimisation only
-                pass
-
-        pool = ThreadPoolExecutor(max_workers=1, thread_name_prefix="compile-validation")
-        future = pool.submit(compile_)
+        cfg, tr = trainer.cfg, trainer
+        self.trainer, self.n = tr, min(cfg.eval_every, cfg.iterations)
+        ts = jax.eval_shape(tr._init, jax.ShapeDtypeStruct((n_seeds,), jnp.int32))
+        sets = [(cfg.val_seed, cfg.val_episodes)] + ([(cfg.monitor_seed, cfg.monitor_episodes)] if cfg.rollback else [])
+        pool = ThreadPoolExecutor(max_workers=1 + len(sets), thread_name_prefix="precompile")
+        self._chunk = pool.submit(lambda: tr._chunk.lower(ts, self.n).compile())
+        self._eval = {}
+        for seed, size in sets:
+            states = jax.eval_shape(lambda seed=seed, size=size: tr._draw_states(jax.random.key(seed), size))
+            self._eval[size] = pool.submit(lambda states=states: tr._validate.lower(ts.params, states).compile())
         pool.shutdown(wait=False)
-        return future
+
+    @staticmethod
+    def _get(future):
+        try:
+            return future.result()
+        except Exception:  # noqa: BLE001 - fall back to the jitted function
+            return None
+
+    def chunk(self, ts: TrainState, n: int):
+        exe = self._get(self._chunk) if n == self.n else None
+        return exe(ts) if exe is not None else self.trainer._chunk(ts, n)
+
+    def evaluate(self, params: Any, states: State):
+        n = int(jax.tree_util.tree_leaves(states)[0].shape[0])
+        exe = self._get(self._eval[n]) if n in self._eval else None
+        return exe(params, states) if exe is not None else self.trainer._validate(params, states)
+
+
+class _Guard:
+    """Divergence guard of `Trainer.fit` (TrainConfig.rollback).
+
+    BPTT at a high learning rate sometimes throws a seed out of a good basin
+    (e.g. back to the organism's stand-still return) from which it recovers
+    slowly or never. After every chunk each seed is scored on the fixed monitor
+    set; a seed more than `drop` below its best score gets back the
+    floating-point leaves of its best TrainState (parameters, Adam moments),
+    while integer leaves (step counts, so the schedule goes on) and its RNG key
+    (so the next batches differ) stay current. The best state travels in the
+    checkpoints, so a resumed run continues exactly.
+    """
+
+    def __init__(self, drop: float, ts: TrainState, resume_from: Path | None):
+        self.drop = float(drop)
+        n_seeds = int(jax.tree_util.tree_leaves(ts.params)[0].shape[0])
+        self.best, self.best_value = ts, np.full(n_seeds, -np.inf)
+        if resume_from is not None:
+            best = ckpt.load_extra(resume_from, ts)
+            info = ckpt.load_meta(resume_from)
+            if best is not None and "guard_best" in info:
+                self.best, self.best_value = best, np.asarray(info["guard_best"], float)
+
+    def check(self, ts: TrainState, score: np.ndarray, it: int, hist: History) -> tuple[TrainState, np.ndarray]:
+        fell = score < self.best_value - self.drop
+        if fell.any():
+            hist.rollbacks.extend([it, int(k), float(score[k])] for k in np.flatnonzero(fell))
+            ts = _where_seeds(fell, self.best, ts, floats_only=True)
+            score = np.where(fell, self.best_value, score)
+        better = score > self.best_value
+        if better.any():
+            self.best = _where_seeds(better, ts, self.best)
+            self.best_value = np.where(better, score, self.best_value)
+        return ts, score
+
+
+def _where_seeds(mask: np.ndarray, a: Any, b: Any, floats_only: bool = False) -> Any:
+    """Seed-stacked tree: seed k from `a` where mask[k], else from `b` (with
+    `floats_only`, integer leaves always from `b`)."""
+    m = jnp.asarray(mask)
+
+    def pick(x, y):
+        if floats_only and not jnp.issubdtype(x.dtype, jnp.floating):
+            return y
+        return jnp.where(m.reshape(m.shape + (1,) * (x.ndim - 1)), x, y)
+
+    return jax.tree_util.tree_map(pick, a, b)
 
 
 def _progress(total: int, initial: int, enabled: bool):

@@ -45,12 +45,17 @@ def atomic_write_json(path: str | os.PathLike, obj: Any) -> None:
     atomic_write_bytes(path, (json.dumps(obj, indent=2, allow_nan=True) + "\n").encode())
 
 
-def save(path: str | os.PathLike, tree: Any, meta: dict) -> None:
-    """Save `tree`'s leaves and `meta` (JSON-able) atomically to `path` (.npz)."""
+def save(path: str | os.PathLike, tree: Any, meta: dict, extra: Any = None) -> None:
+    """Save `tree`'s leaves and `meta` (JSON-able) atomically to `path` (.npz).
+
+    `extra`: an optional second tree of the same structure (e.g. the divergence
+    guard's best state), stored beside it; `load` ignores it, `load_extra` reads it."""
     import io
 
     leaves = jax.tree_util.tree_leaves(tree)
     arrays = {f"leaf_{i:05d}": np.asarray(x) for i, x in enumerate(leaves)}
+    if extra is not None:
+        arrays.update({f"extra_{i:05d}": np.asarray(x) for i, x in enumerate(jax.tree_util.tree_leaves(extra))})
     arrays["__meta__"] = np.array(json.dumps(meta))
     buf = io.BytesIO()
     np.savez(buf, **arrays)
@@ -68,13 +73,13 @@ def load_meta(path: str | os.PathLike) -> dict:
         raise CheckpointError(f"checkpoint {str(path)!r} is corrupt or not a checkpoint ({e})") from None
 
 
-def load(path: str | os.PathLike, template: Any) -> Any:
+def load(path: str | os.PathLike, template: Any, *, prefix: str = "leaf_") -> Any:
     """Leaves of `path` poured into the structure of `template`."""
     path = Path(path)
     load_meta(path)  # clear errors for missing / corrupt files
     leaves, treedef = jax.tree_util.tree_flatten(template)
     with np.load(path, allow_pickle=False) as z:
-        names = sorted(k for k in z.files if k.startswith("leaf_"))
+        names = sorted(k for k in z.files if k.startswith(prefix))
         if len(names) != len(leaves):
             raise CheckpointError(
                 f"checkpoint {str(path)!r} has {len(names)} arrays, the model expects {len(leaves)}"
@@ -88,6 +93,14 @@ def load(path: str | os.PathLike, template: Any) -> Any:
                 )
             out.append(arr)
     return jax.tree_util.tree_unflatten(treedef, out)
+
+
+def load_extra(path: str | os.PathLike, template: Any) -> Any:
+    """The `extra` tree saved with `path` (structure of `template`), or None if it has none."""
+    with np.load(Path(path), allow_pickle=False) as z:
+        if not any(k.startswith("extra_") for k in z.files):
+            return None
+    return load(path, template, prefix="extra_")
 
 
 def checkpoint_path(run_dir: str | os.PathLike, iteration: int) -> Path:

@@ -51,6 +51,13 @@ def make_body(name: str, **kwargs: Any) -> Any:
     if name == "analytic":
         return AnalyticBody(**kwargs)
     if name == "mjx":
+        import threading
+
+        import jax
+
+        # Start the JAX backend (on a GPU, CUDA initialisation: seconds) while
+        # mujoco.mjx imports (seconds too); jax serialises backend start-up itself.
+        threading.Thread(target=jax.devices, daemon=True, name="jax-backend-start").start()
         from mbptt_mjx.envs.organism_mjx import MJXBody
 
         return MJXBody(**kwargs)
@@ -72,7 +79,7 @@ def default_train_config(cfg: OrganismConfig):
     """
     from mbptt_mjx.bptt import TrainConfig
 
-    common = dict(lr=1e-2, schedule="cosine", grad_clip=1.0, eval_every=250, val_episodes=10_000)
+    common = dict(lr=1e-2, schedule="cosine", grad_clip=1.0, eval_every=250, val_episodes=10_000, rollback=0.5)
     if cfg.task.task == "fixed":
         return TrainConfig(iterations=1000, batch_size=100, **common)
-    return TrainConfig(iterations=6000, batch_size=300, **common)
+    return TrainConfig(iterations=12_000, batch_size=300, **common)

@@ -52,7 +52,7 @@ def parse_overrides(text: str | None) -> dict:
                              f"{', '.join(sorted(fields))}")
         default = fields[name]
         kind = float if isinstance(default, float) or default is None else type(default)
-        out[name] = value if value == "none" and default is None else kind(value)
+        out[name] = None if value == "none" and default is None else kind(value)
     return out
 
 

@@ -46,7 +46,8 @@ def run_entry(sp: dict) -> dict:
     final = hist.validation_reward[-1]
     return {"name": sp["name"], "seeds": seeds, "final": final, "mean": float(np.mean(final)),
             "wall_s": time.perf_counter() - t0, "iteration": hist.iteration,
-            "validation_reward": hist.validation_reward, "wall_time": hist.wall_time}
+            "validation_reward": hist.validation_reward, "wall_time": hist.wall_time,
+            "rollbacks": hist.rollbacks}
 
 
 def main(argv: list[str] | None = None) -> int:

@@ -78,7 +78,8 @@ def test_bad_input_fails_clearly(tmp_path, capsys, trained):
     for args, needle in [(["--memory", "rnn"], "invalid choice: 'rnn'"),
                          (["--batch-size", "0"], "expected a positive integer, got 0"),
                          (["--gate-bias", "-1"], "expected a number >= 0, got -1"),
-                         (["--sampling", "sobol"], "invalid choice: 'sobol'")]:
+                         (["--sampling", "sobol"], "invalid choice: 'sobol'"),
+                         (["--rollback", "-0.5"], "expected a number >= 0, got -0.5")]:
         with pytest.raises(SystemExit) as e:
             main(["organism", "train", *args, "--out", str(tmp_path / "x")])
         assert e.value.code == 2

@@ -283,3 +283,72 @@ def test_nan_guard_stops_clearly_and_keeps_the_last_good_checkpoint(tmp_path):
     assert ckpt.list_checkpoints(tmp_path) == before
     restored = ckpt.load(before[-1], good.init([0]))
     assert all(np.all(np.isfinite(np.asarray(x))) for x in jax.tree_util.tree_leaves(restored))
+
+
+def test_divergence_guard_restores_the_fallen_seed_and_keeps_counters_and_key():
+    from mbptt_mjx.bptt import History, TrainState, _Guard
+
+    def state(w, count, key):
+        return TrainState({"w": jnp.asarray(w, jnp.float32)},
+                          (jnp.asarray(count, jnp.int32), {"mu": jnp.asarray(w, jnp.float32) * 10}),
+                          jnp.asarray(key, jnp.uint32))
+
+    first = state([[1.0, 1.0], [2.0, 2.0]], [5, 5], [[1, 1], [2, 2]])
+    guard, hist = _Guard(0.5, first, None), History()
+    ts, score = guard.check(first, np.array([10.0, 10.0]), 250, hist)
+    assert ts is first and hist.rollbacks == []
+    later = state([[3.0, 3.0], [4.0, 4.0]], [9, 9], [[7, 7], [8, 8]])
+    # seed 0 fell by 1.0 > 0.5: back to its best floats; seed 1 improved: new best
+    ts, score = guard.check(later, np.array([9.0, 10.2]), 500, hist)
+    np.testing.assert_array_equal(ts.params["w"], [[1.0, 1.0], [4.0, 4.0]])
+    np.testing.assert_array_equal(ts.opt_state[1]["mu"], [[10.0, 10.0], [40.0, 40.0]])
+    np.testing.assert_array_equal(ts.opt_state[0], [9, 9])  # step counts go on (the schedule too)
+    np.testing.assert_array_equal(ts.key, [[7, 7], [8, 8]])  # fresh batches after a rollback
+    np.testing.assert_array_equal(score, [10.0, 10.2])
+    assert hist.rollbacks == [[500, 0, 9.0]]
+    np.testing.assert_array_equal(guard.best.params["w"], [[1.0, 1.0], [4.0, 4.0]])
+    # a drop within the tolerance is kept
+    ts2, score2 = guard.check(later, np.array([9.6, 10.2]), 750, hist)
+    np.testing.assert_array_equal(ts2.params["w"], later.params["w"])
+    assert len(hist.rollbacks) == 1
+    with pytest.raises(ValueError, match="rollback must be a positive drop"):
+        TrainConfig(rollback=-1.0)
+
+
+def test_guarded_run_resumes_like_an_uninterrupted_one_and_never_touches_validation(tmp_path):
+    cfg = OrganismConfig(task=OrganismTaskConfig(task="poe"), memory="mgu", memory_nodes=3,
+                         actor=ActorConfig(hidden=(8,), shortcuts=True))
+    # a tiny tolerance: every chunk whose monitor score does not rise rolls back
+    tc = TrainConfig(iterations=80, batch_size=8, lr=3e-2, eval_every=10, val_episodes=64,
+                     monitor_episodes=64, rollback=1e-6)
+    trainer = Trainer(make_env(cfg), cfg.actor, tc)
+    full, full_hist = trainer.fit([0, 1], progress=False)
+    assert full_hist.rollbacks, "the test needs at least one rollback"
+    assert len(full_hist.monitor_reward) == len(full_hist.validation_reward) == 8
+    best = np.maximum.accumulate(np.asarray(full_hist.monitor_reward), axis=0)
+    np.testing.assert_array_equal(np.asarray(full_hist.monitor_reward), best)  # never below its best
+
+    def interrupt(it, hist):
+        if it == 40:
+            raise KeyboardInterrupt
+
+    with pytest.raises(KeyboardInterrupt):
+        trainer.fit([0, 1], out_dir=tmp_path, progress=False, callback=interrupt)
+    resumed, hist = trainer.fit([0, 1], out_dir=tmp_path, resume=True, progress=False)
+    for a, b in zip(jax.tree_util.tree_leaves(full), jax.tree_util.tree_leaves(resumed)):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    assert hist.rollbacks == full_hist.rollbacks
+    # the monitor set is not the validation set
+    mon, val = trainer.monitor_states(), trainer.validation_states()
+    assert not np.allclose(np.asarray(mon.task.xy)[:64], np.asarray(val.task.xy)[:64])
+
+
+def test_compiled_init_equals_the_eager_one_for_every_seed():
+    exp = OrganismConfig(memory="mgu", memory_nodes=3, actor=ActorConfig(hidden=(4,), shortcuts=True))
+    tr = Trainer(make_env(exp), exp.actor, TrainConfig(iterations=1))
+    seeds = [0, 7, 2**31 + 5]  # the last one takes the eager path
+    eager = jax.vmap(tr.init_one)(jnp.stack([jax.random.key(s) for s in seeds]))
+    for a, b in zip(jax.tree_util.tree_leaves(tr.init(seeds[:2])), jax.tree_util.tree_leaves(eager)):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b)[:2])
+    for a, b in zip(jax.tree_util.tree_leaves(tr.init(seeds)), jax.tree_util.tree_leaves(eager)):
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))

@@ -64,6 +64,9 @@ def add_train_options(p: argparse.ArgumentParser, *, default_out: str) -> None:
     g.add_argument("--sampling", choices=["iid", "qmc"],
                    help="training starts: i.i.d. draws (default), or a randomly shifted scrambled Sobol "
                         "point set (needs an env with a unit-cube start space: the organism)")
+    g.add_argument("--rollback", type=nonneg_float, metavar="DROP",
+                   help="divergence guard: a seed whose return on a fixed monitor set (not the validation "
+                        "set) falls more than DROP below its best gets its best parameters back (0: off)")
     g.add_argument("--eval-every", type=positive_int, help="iterations between validations/checkpoints")
     g.add_argument("--val-episodes", type=positive_int, help="size of the fixed validation set")
     g.add_argument("--devices", type=positive_int,
@@ -79,14 +82,15 @@ def add_train_options(p: argparse.ArgumentParser, *, default_out: str) -> None:
 
 
 TRAIN_FIELDS = ("iterations", "batch_size", "lr", "optimizer", "schedule", "warmup", "grad_clip",
-                "sampling", "eval_every", "val_episodes")
+                "sampling", "rollback", "eval_every", "val_episodes")
 
 
 def train_config(args: argparse.Namespace, defaults: Any) -> Any:
     """`defaults` (a TrainConfig) overridden by the options the user gave."""
     changes = {f: getattr(args, f) for f in TRAIN_FIELDS if getattr(args, f, None) is not None}
-    if changes.get("grad_clip") == 0:
-        changes["grad_clip"] = None  # --grad-clip 0: no clipping
+    for off in ("grad_clip", "rollback"):  # --grad-clip 0: no clipping; --rollback 0: no guard
+        if changes.get(off) == 0:
+            changes[off] = None
     try:
         return dataclasses.replace(defaults, **changes)
     except ValueError as e:
