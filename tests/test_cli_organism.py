@@ -35,6 +35,8 @@ def test_train_writes_metrics_checkpoints_and_figures(trained):
     assert m["final_validation_reward"] == pytest.approx(sum(m["per_seed_final_validation_reward"]) / 2)
     assert m["curve"]["iteration"] == [20, 40]
     assert len(m["curve"]["validation_reward"]) == 2 and len(m["curve"]["validation_reward"][0]) == 2
+    # the divergence guard is on by default: its monitor scores and rollbacks are recorded
+    assert len(m["curve"]["monitor_reward"]) == 2 and isinstance(m["rollbacks"], list)
     assert (trained / "learning_curve.png").stat().st_size > 1000
     assert (trained / "trajectories.png").stat().st_size > 1000
     assert sorted(p.name for p in (trained / "checkpoints").iterdir()) == ["ckpt_00000020.npz", "ckpt_00000040.npz"]

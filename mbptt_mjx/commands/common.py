@@ -140,7 +140,9 @@ def metrics_from_history(hist: Any) -> dict:
             "validation_survival": hist.validation_survival,
             "train_return": hist.train_return,
             "wall_time_s": hist.wall_time,
+            "monitor_reward": hist.monitor_reward,  # the divergence guard's fixed set (empty when off)
         },
+        "rollbacks": hist.rollbacks,  # [iteration, seed index, monitor return that triggered it]
     }
 
 
