@@ -82,4 +82,4 @@ def default_train_config(cfg: OrganismConfig):
     common = dict(lr=1e-2, schedule="cosine", grad_clip=1.0, eval_every=250, val_episodes=10_000, rollback=0.5)
     if cfg.task.task == "fixed":
         return TrainConfig(iterations=1000, batch_size=100, **common)
-    return TrainConfig(iterations=12_000, batch_size=300, **common)
+    return TrainConfig(iterations=10_000, batch_size=300, **common)
