@@ -73,9 +73,11 @@ def default_train_config(cfg: OrganismConfig):
     """The tuned training defaults for `cfg` (docs/organism.md says how they were chosen).
 
     Adam at a peak lr of 1e-2 with cosine decay and global-norm clipping at 1
-    learns about 3x faster than the thesis's constant 1e-3 and does not
-    collapse into the stand-still basin at batch 300; fixed food is easy
-    (the bound is reached within a few hundred iterations).
+    learns about 3x faster than the thesis's constant 1e-3; at that rate a seed
+    sometimes falls into a worse basin, which the divergence guard
+    (rollback 0.5) repairs, and that is what lets POE train 10,000
+    iterations at batch 300 to 23.92 over 10 seeds. Fixed food is easy (the
+    bound is reached within a few hundred iterations).
     """
     from mbptt_mjx.bptt import TrainConfig
 
