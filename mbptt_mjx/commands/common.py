@@ -66,7 +66,8 @@ def add_train_options(p: argparse.ArgumentParser, *, default_out: str) -> None:
                         "point set (needs an env with a unit-cube start space: the organism)")
     g.add_argument("--rollback", type=nonneg_float, metavar="DROP",
                    help="divergence guard: a seed whose return on a fixed monitor set (not the validation "
-                        "set) falls more than DROP below its best gets its best parameters back (0: off)")
+                        "set) falls more than DROP below its best gets its best parameters back (0: off; "
+                        "default: 0.5 for the organism, off for the bicycle)")
     g.add_argument("--eval-every", type=positive_int, help="iterations between validations/checkpoints")
     g.add_argument("--val-episodes", type=positive_int, help="size of the fixed validation set")
     g.add_argument("--devices", type=positive_int,
