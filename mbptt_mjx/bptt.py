@@ -208,8 +208,7 @@ class Trainer:
         # drawing the validation set cost seconds on a GPU (each op compiles alone).
         self._init = jax.jit(jax.vmap(lambda seed: self.init_one(jax.random.key(seed))))
         self._draw = jax.jit(self._draw_states, static_argnums=1)
-        self._val_states = None
-        self._mon_states = None
+        self._fixed_sets: dict[tuple[int, int], State] = {}
 
     # ---- pure pieces -------------------------------------------------------
     def init_one(self, seed_key: jax.Array) -> TrainState:
@@ -293,21 +292,19 @@ class Trainer:
             return self._init(jnp.asarray(seeds, jnp.int32))
         return jax.vmap(self.init_one)(jnp.stack([jax.random.key(s) for s in seeds]))
 
+    def _fixed_set(self, seed: int, n: int) -> State:
+        """`n` episodes drawn from `seed`, drawn once and kept."""
+        if (seed, n) not in self._fixed_sets:
+            self._fixed_sets[seed, n] = self.batch_states(jax.random.key(seed), n)
+        return self._fixed_sets[seed, n]
+
     def validation_states(self) -> State:
-        if self._val_states is None:
-            self._val_states = self.batch_states(jax.random.key(self.cfg.val_seed), self.cfg.val_episodes)
-        return self._val_states
+        return self._fixed_set(self.cfg.val_seed, self.cfg.val_episodes)
 
     def monitor_states(self) -> State:
         """The divergence guard's fixed set (cfg.monitor_seed): never the validation set,
         so that the reported validation reward is not selected on."""
-        if self._mon_states is None:
-            self._mon_states = self.batch_states(jax.random.key(self.cfg.monitor_seed), self.cfg.monitor_episodes)
-        return self._mon_states
-
-    def monitor(self, params: Any) -> np.ndarray:
-        """Per-seed mean return on the monitor set."""
-        return np.asarray(self._validate(params, self.monitor_states())[0])
+        return self._fixed_set(self.cfg.monitor_seed, self.cfg.monitor_episodes)
 
     def validate(self, params: Any) -> tuple[np.ndarray, np.ndarray]:
         """Per-seed (mean return, mean survival) on the fixed validation set."""
@@ -349,12 +346,18 @@ class Trainer:
             hist = History(**info["history"])
             it = int(info["iteration"])
             start -= hist.wall_time[-1] if hist.wall_time else 0.0
-        guard = _Guard(cfg.rollback, ts, found[-1] if found else None) if cfg.rollback is not None else None
+        guard = None
+        if cfg.rollback is not None:
+            guard = _Guard(cfg.rollback, ts)
+            if found:
+                guard.restore(ckpt.load_extra(found[-1], ts), info.get("guard_best"))
+        chunk = pre.chunk if pre is not None else self._chunk
+        evaluate = pre.evaluate if pre is not None else self._validate
         bar = _progress(total=cfg.iterations, initial=it, enabled=progress)
         try:
             while it < cfg.iterations:
                 n = min(cfg.eval_every, cfg.iterations - it)
-                new_ts, train_ret = pre.chunk(ts, n) if pre is not None else self._chunk(ts, n)
+                new_ts, train_ret = chunk(ts, n)
                 if not all(bool(jnp.all(jnp.isfinite(x))) for x in jax.tree_util.tree_leaves(new_ts.params)):
                     raise NonFiniteError(
                         f"parameters became NaN/inf between iterations {it} and {it + n}; "
@@ -362,13 +365,9 @@ class Trainer:
                     )
                 ts, it = new_ts, it + n
                 if guard is not None:
-                    score = pre.evaluate(ts.params, self.monitor_states())[0] if pre else self.monitor(ts.params)
-                    ts, mon = guard.check(ts, np.asarray(score), it, hist)
+                    ts, mon = guard.check(ts, np.asarray(evaluate(ts.params, self.monitor_states())[0]), it, hist)
                     hist.monitor_reward.append(mon.tolist())
-                if pre is not None:
-                    val_r, val_s = (np.asarray(x) for x in pre.evaluate(ts.params, self.validation_states()))
-                else:
-                    val_r, val_s = self.validate(ts.params)
+                val_r, val_s = (np.asarray(x) for x in evaluate(ts.params, self.validation_states()))
                 hist.iteration.append(it)
                 hist.validation_reward.append(val_r.tolist())
                 hist.validation_survival.append(val_s.tolist())
@@ -409,12 +408,12 @@ class _Precompiled:
         cfg, tr = trainer.cfg, trainer
         self.trainer, self.n = tr, min(cfg.eval_every, cfg.iterations)
         ts = jax.eval_shape(tr._init, jax.ShapeDtypeStruct((n_seeds,), jnp.int32))
-        sets = [(cfg.val_seed, cfg.val_episodes)] + ([(cfg.monitor_seed, cfg.monitor_episodes)] if cfg.rollback else [])
-        pool = ThreadPoolExecutor(max_workers=1 + len(sets), thread_name_prefix="precompile")
+        sizes = {cfg.val_episodes} | ({cfg.monitor_episodes} if cfg.rollback is not None else set())
+        pool = ThreadPoolExecutor(max_workers=1 + len(sizes), thread_name_prefix="precompile")
         self._chunk = pool.submit(lambda: tr._chunk.lower(ts, self.n).compile())
         self._eval = {}
-        for seed, size in sets:
-            states = jax.eval_shape(lambda seed=seed, size=size: tr._draw_states(jax.random.key(seed), size))
+        for size in sizes:  # the pass depends on the set's size only, not on its seed
+            states = jax.eval_shape(lambda size=size: tr._draw_states(jax.random.key(0), size))
             self._eval[size] = pool.submit(lambda states=states: tr._validate.lower(ts.params, states).compile())
         pool.shutdown(wait=False)
 
@@ -448,15 +447,15 @@ class _Guard:
     checkpoints, so a resumed run continues exactly.
     """
 
-    def __init__(self, drop: float, ts: TrainState, resume_from: Path | None):
+    def __init__(self, drop: float, ts: TrainState):
         self.drop = float(drop)
         n_seeds = int(jax.tree_util.tree_leaves(ts.params)[0].shape[0])
         self.best, self.best_value = ts, np.full(n_seeds, -np.inf)
-        if resume_from is not None:
-            best = ckpt.load_extra(resume_from, ts)
-            info = ckpt.load_meta(resume_from)
-            if best is not None and "guard_best" in info:
-                self.best, self.best_value = best, np.asarray(info["guard_best"], float)
+
+    def restore(self, best: TrainState | None, best_value: list[float] | None) -> None:
+        """Continue from a checkpoint's saved best state (a run saved without the guard has none)."""
+        if best is not None and best_value is not None:
+            self.best, self.best_value = best, np.asarray(best_value, float)
 
     def check(self, ts: TrainState, score: np.ndarray, it: int, hist: History) -> tuple[TrainState, np.ndarray]:
         fell = score < self.best_value - self.drop

@@ -35,7 +35,7 @@ def run_entry(sp: dict) -> dict:
     from mbptt_mjx.organism import OrganismConfig, default_train_config, make_env
     from mbptt_mjx.policy import ActorConfig
 
-    actor = {"hidden": (20,), "shortcuts": True, **sp.get("actor", {})}
+    actor = {**dataclasses.asdict(OrganismConfig().actor), **sp.get("actor", {})}  # the default actor, edited
     actor["hidden"] = tuple(actor["hidden"])
     cfg = OrganismConfig(task=OrganismTaskConfig(**sp.get("task", {})), actor=ActorConfig(**actor),
                          **sp.get("org", {}))

@@ -294,7 +294,7 @@ def test_divergence_guard_restores_the_fallen_seed_and_keeps_counters_and_key():
                           jnp.asarray(key, jnp.uint32))
 
     first = state([[1.0, 1.0], [2.0, 2.0]], [5, 5], [[1, 1], [2, 2]])
-    guard, hist = _Guard(0.5, first, None), History()
+    guard, hist = _Guard(0.5, first), History()
     ts, score = guard.check(first, np.array([10.0, 10.0]), 250, hist)
     assert ts is first and hist.rollbacks == []
     later = state([[3.0, 3.0], [4.0, 4.0]], [9, 9], [[7, 7], [8, 8]])
