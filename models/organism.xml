@@ -1,16 +1,20 @@
 <!--
   The food-seeking organism of the thesis (ch. 4.2) as a physical body:
-  a 1 kg point mass sliding on a plane, driven in x and y by two velocity
-  servos (force = kv (ctrl - qvel)).
+  a 1 kg point mass sliding on a plane in a viscous medium. In x and y a
+  force actuator pushes with kv * ctrl and the joint's damping drags with
+  kv * qvel, so the net force is kv (ctrl - qvel): ctrl is the speed the body
+  settles at (its terminal velocity), reached with time constant m / kv.
 
   Units: one control step of the thesis lasts control_period = 1 s, so the
   thesis's v_max = 0.2 (distance per step) is 0.2 m/s here.
 
-  Default ("stiff") actuation: kv = 100 N s/m on a 1 kg mass, a servo time
-  constant m / kv = 0.01 s, and 2 physics substeps of 0.5 s per control step
-  with the implicitfast integrator (actuator damping integrated implicitly, so
-  the servo is unconditionally stable at any kv * timestep). MJXBody
-  (mbptt_mjx/envs/organism_mjx.py) may override kv, mass and the substeps.
+  Default ("stiff") actuation: kv = 100 N s/m on a 1 kg mass, a time constant
+  m / kv = 0.01 s, and 1 physics step of 1 s per control step with the Euler
+  integrator, which integrates joint damping implicitly: the drag is stable at
+  any kv * timestep. A step that long does not resolve the 0.01 s transient,
+  and need not: what a control step moves differs from the continuous
+  solution by under 1e-4 m per 0.1 m/s of change in command (docs/mjx_organism.md).
+  MJXBody (mbptt_mjx/envs/organism_mjx.py) may override kv, mass and the substeps.
 
   Nothing collides (every geom has contype = conaffinity = 0), so MJX builds
   no contacts and no constraint solver enters the gradient path. The food pile
@@ -22,11 +26,11 @@
 
   <!-- timestep = control_period / substeps; gravity is irrelevant (planar
        motion, the joints are horizontal) but kept off to say so. -->
-  <option timestep="0.5" integrator="implicitfast" gravity="0 0 0"/>
+  <option timestep="1" integrator="Euler" gravity="0 0 0"/>
 
   <custom>
     <numeric name="control_period" data="1.0"/>
-    <numeric name="substeps" data="2"/>
+    <numeric name="substeps" data="1"/>
     <numeric name="max_speed" data="0.2"/>
   </custom>
 
@@ -35,10 +39,12 @@
     <default class="visual">
       <geom group="1" contype="0" conaffinity="0" density="0"/>
     </default>
-    <default class="servo">
-      <!-- ctrl is the target velocity in m/s; the thesis's |v| <= 0.2 makes
-           each component lie in [-0.2, 0.2], the range only guards it. -->
-      <velocity kv="100" ctrlrange="-0.2 0.2"/>
+    <default class="drive">
+      <!-- ctrl is the target velocity in m/s, the force kv * ctrl (N); the
+           thesis's |v| <= 0.2 makes each component lie in [-0.2, 0.2], the
+           range only guards it. The drag kv * qvel is the joints' damping. -->
+      <general gainprm="100" ctrlrange="-0.2 0.2"/>
+      <joint type="slide" damping="100"/>
     </default>
   </default>
 
@@ -58,8 +64,8 @@
          placed by moving geom_pos before rendering -->
     <geom name="food" type="cylinder" size="2.828 0.005" material="food" class="visual"/>
     <body name="organism" pos="0 0 0.1">
-      <joint name="x" type="slide" axis="1 0 0"/>
-      <joint name="y" type="slide" axis="0 1 0"/>
+      <joint name="x" class="drive" axis="1 0 0"/>
+      <joint name="y" class="drive" axis="0 1 0"/>
       <geom name="organism" type="sphere" size="0.1" mass="1" material="organism"/>
       <site name="organism" size="0.02"/>
     </body>
@@ -76,8 +82,8 @@
   </worldbody>
 
   <actuator>
-    <velocity name="vx" joint="x" class="servo"/>
-    <velocity name="vy" joint="y" class="servo"/>
+    <general name="vx" joint="x" class="drive"/>
+    <general name="vy" joint="y" class="drive"/>
   </actuator>
 
 </mujoco>

@@ -19,7 +19,7 @@ from mbptt_mjx.envs.organism_mjx import MODEL_PATH, MJXBody, scene_model
 from mbptt_mjx.organism import OrganismConfig, make_body, make_env
 from mbptt_mjx.policy import ActorConfig, apply_actor, init_actor
 
-# Stiff servo: the velocity lags the command by the time constant m/kv = 0.01 s,
+# Stiff drive: the velocity lags the command by the time constant m/kv = 0.01 s,
 # so positions trail the analytic ones by at most (m/kv) * |dv| <= 0.01 * 0.4 m.
 STIFF_TOL = 5e-3
 HORIZON = 30
@@ -57,7 +57,8 @@ def test_model_is_named_contact_free_and_uses_jax_impl(stiff):
     assert {"food", "trail0", "floor"} <= {m.geom(i).name for i in range(m.ngeom)}
     assert not m.geom_contype.any() and not m.geom_conaffinity.any()
     assert m.actuator_ctrllimited.all()
-    assert m.opt.integrator == mujoco.mjtIntegrator.mjINT_IMPLICITFAST
+    assert m.opt.integrator == mujoco.mjtIntegrator.mjINT_EULER  # joint damping taken implicitly
+    assert (m.dof_damping == m.actuator_gainprm[:, 0]).all()  # drag kv = gain kv: ctrl is the terminal speed
     assert m.opt.timestep * m.numeric("substeps").data[0] == pytest.approx(m.numeric("control_period").data[0])
     assert stiff.model.impl == mjx.Impl.JAX
     d = jax.jit(mjx.step)(stiff.model, mjx.make_data(stiff.model))
@@ -89,12 +90,44 @@ def test_stiff_rollout_follows_analytic_kinematics(stiff, actions):
     err = float(jnp.max(jnp.abs(p_mjx - p_ana)))
     assert err < STIFF_TOL
     assert float(jnp.max(jnp.abs(p_ana[:, -1] - p0))) > 1.0  # it did move (not a vacuous match)
-    # A soft servo (time constant 0.5 s) lags and overshoots: clearly different.
+    # A soft drive (time constant 0.5 s) lags and overshoots: clearly different.
     p_soft = _positions(MJXBody.soft(), p0, actions)
     assert float(jnp.max(jnp.abs(p_soft - p_ana))) > 10 * STIFF_TOL
 
 
-def test_soft_servo_reaches_commanded_speed_only_asymptotically():
+def test_one_substep_matches_the_resolved_dynamics(stiff, actions):
+    # The default takes one 1 s physics step per control step, far longer than the
+    # 0.01 s time constant. Against the same body resolved by 200 substeps (the
+    # continuous dynamics to ~1e-12) it stays within 1e-4 m (measured 3.9e-5), 50x
+    # below the physical lag that separates both from the analytic kinematics.
+    assert stiff.substeps == 1
+    p0 = jax.random.uniform(jax.random.key(2), (4, 2), minval=-4, maxval=4)
+    p_one = _positions(stiff, p0, actions)
+    p_fine = _positions(MJXBody(substeps=200), p0, actions)
+    assert float(jnp.max(jnp.abs(p_one - p_fine))) < 1e-4
+    assert float(jnp.max(jnp.abs(p_fine - _positions(AnalyticBody(), p0, actions)))) > 1e-3
+    # implicitfast also takes the damping implicitly: the same step.
+    np.testing.assert_allclose(_positions(MJXBody(integrator="implicitfast"), p0, actions), p_one, atol=1e-12)
+
+
+def test_bad_body_settings_are_refused(tmp_path):
+    with pytest.raises(ValueError, match="kv must be positive, got -1"):
+        MJXBody(kv=-1.0)
+    with pytest.raises(ValueError, match="substeps must be a positive integer, got 0"):
+        MJXBody(substeps=0)
+    with pytest.raises(ValueError, match="unknown integrator 'verlet'; choose one of euler, implicitfast, rk4"):
+        MJXBody(integrator="verlet")
+    with pytest.raises(ValueError, match="rk4 integrates the drag explicitly .* = 100 "):
+        MJXBody(integrator="rk4")
+    assert MJXBody(integrator="rk4", substeps=50).integrator == "rk4"  # kv h / m = 2: stable
+    path = tmp_path / "drag.xml"
+    path.write_text(MODEL_PATH.read_text().replace('<joint name="y" class="drive" axis="0 1 0"/>',
+                                                   '<joint name="y" class="drive" axis="0 1 0" damping="50"/>'))
+    with pytest.raises(ValueError, match=r"joint damping \[100.0, 50.0\] must all be equal"):
+        MJXBody(model_path=path)
+
+
+def test_soft_drive_reaches_commanded_speed_only_asymptotically():
     soft = MJXBody.soft()
     a = jnp.tile(jnp.array([[10.0, 0.0]]), (8, 1))  # full speed along x
     p = _positions(soft, jnp.zeros((1, 2)), a[None])[0, :, 0]
@@ -127,8 +160,8 @@ def test_translation_invariant_step_equals_the_full_step(stiff, actions):
 
 
 def test_translation_invariance_is_refused_for_position_dependent_dynamics(tmp_path):
-    xml = MODEL_PATH.read_text().replace('<joint name="x" type="slide" axis="1 0 0"/>',
-                                         '<joint name="x" type="slide" axis="1 0 0" stiffness="1"/>')
+    xml = MODEL_PATH.read_text().replace('<joint name="x" class="drive" axis="1 0 0"/>',
+                                         '<joint name="x" class="drive" axis="1 0 0" stiffness="1"/>')
     path = tmp_path / "spring.xml"
     path.write_text(xml)
     with pytest.raises(ValueError, match="stiffness"):
@@ -194,4 +227,5 @@ def test_bench_rows_report_both_bodies():
         assert r["control_steps_per_s_forward"] > 0 and r["control_steps_per_s_grad"] > 0
         assert r["grad_over_forward"] == pytest.approx(r["control_steps_per_s_forward"] / r["control_steps_per_s_grad"])
     mjx_row = rows[1]
-    assert mjx_row["physics_steps_per_s_grad"] == pytest.approx(2 * mjx_row["control_steps_per_s_grad"])
+    assert mjx_row["substeps"] == 1
+    assert mjx_row["physics_steps_per_s_grad"] == pytest.approx(mjx_row["control_steps_per_s_grad"])

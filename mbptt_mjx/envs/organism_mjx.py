@@ -3,21 +3,27 @@
 Physical reinterpretation of the thesis's motion law (eq. 4.3)
 ``v = v_max tanh(|a|) a / (|a| + 1e-6)``, ``p += v``:
 
-* the body is a point mass (1 kg) on two horizontal slide joints ``x``, ``y``;
-* each joint has a velocity servo ``force = kv (ctrl - qvel)`` (``vx``, ``vy``);
+* the body is a point mass (1 kg) on two horizontal slide joints ``x``, ``y``
+  in a viscous medium: each joint has damping ``kv`` (drag ``-kv qvel``);
+* each joint has a force actuator ``vx``, ``vy`` pushing with ``kv ctrl``, so
+  the net force is ``kv (ctrl - qvel)``: a velocity servo whose command
+  ``ctrl`` is the speed the body settles at (time constant ``m / kv``);
 * actor output -> actuator command: ``ctrl = v_max tanh(|a|) a / (|a| + 1e-6)``
   (the thesis's velocity, the same function as :class:`AnalyticBody`), in m/s,
   held for one control period of 1 s (``custom/control_period``), i.e.
   ``substeps`` calls of ``mjx.step`` with ``timestep = control_period / substeps``;
-* the servo is integrated with ``implicitfast`` (its damping ``kv`` is in the
-  implicit velocity update), so it is stable for any ``kv * timestep``.
+* the Euler integrator integrates joint damping implicitly, so the drag is
+  stable for any ``kv * timestep``.
 
-With the default *stiff* servo (kv = 100 N s/m, time constant m/kv = 0.01 s)
-the velocity reaches the command within the first substep and the body moves
+With the default *stiff* drive (kv = 100 N s/m, time constant m/kv = 0.01 s)
+the velocity reaches the command within the control step and the body moves
 ``ctrl * control_period`` per step, up to a lag of about ``(m/kv) |Δctrl|``
-(at most 0.004 m per change of command; the lag does not accumulate). A
-*soft* servo (small kv, e.g. :meth:`MJXBody.soft`) has momentum: it reaches a
-speed only after a few time constants and overshoots when the command turns.
+(at most 0.004 m per change of command; the lag does not accumulate). One
+physics step per control step does not resolve the 0.01 s transient but
+moves the body as the continuous dynamics do to within 1e-4 m a step
+(``test_one_substep_matches_the_resolved_dynamics``). A *soft* drive (small
+kv, e.g. :meth:`MJXBody.soft`) has momentum: it reaches a speed only after a
+few time constants and overshoots when the command turns.
 
 The carried body state is the minimal :class:`MJXState` (qpos, qvel): every
 ``mjx.step`` starts from a template ``mjx.Data`` with these two fields (and
@@ -130,13 +136,16 @@ UNROLL_SUBSTEPS = 4  # up to this many substeps per control step are unrolled (m
 class MJXBody:
     """Point-mass organism body on MJX (see module docstring); the OrganismEnv body protocol.
 
-    Every keyword left as None takes the XML's value. `kv`: servo gain (N s/m);
+    Every keyword left as None takes the XML's value. `kv`: drive gain and drag (N s/m);
     `mass` (kg); `substeps`: `mjx.step` calls per control step; `integrator`:
     "implicitfast" (default), "euler" or "rk4"; `checkpoint`: rematerialise each
     substep in the backward pass (less memory, more compute);
     `translation_invariant`: step from the origin and add the displacement
     (exact for this model, see `physics_step`; 3x cheaper gradients); None:
     whenever the model allows it.
+
+    `kv` sets both the actuators' gain and the joints' damping: equal, they
+    make ctrl the terminal velocity, and a model where they differ is refused.
     """
 
     name = "mjx"
@@ -175,16 +184,24 @@ class MJXBody:
         if kv is not None:
             if not kv > 0:
                 raise ValueError(f"kv must be positive, got {kv}")
-            for a in self.act_ids:
-                m.actuator_gainprm[a, 0] = kv
-                m.actuator_biasprm[a, 2] = -kv
+            m.actuator_gainprm[self.act_ids, 0] = kv
+            m.dof_damping[self.dof_adr] = kv
         if mass is not None:
             if not mass > 0:
                 raise ValueError(f"mass must be positive, got {mass}")
             m.body_mass[body_id] = mass
-        self.kv = float(m.actuator_gainprm[self.act_ids[0], 0])
+        gains, damping = m.actuator_gainprm[self.act_ids, 0], m.dof_damping[self.dof_adr]
+        if not (gains == gains[0]).all() or not (damping == gains[0]).all():
+            raise ValueError(f"the drive needs one kv: actuator gains {gains.tolist()} and joint damping "
+                             f"{damping.tolist()} must all be equal (then ctrl is the terminal velocity)")
+        self.kv = float(gains[0])
         self.mass = float(m.body_mass[body_id])
         self.integrator = mujoco.mjtIntegrator(m.opt.integrator).name[len("mjINT_"):].lower()
+        if self.integrator == "rk4" and self.kv * m.opt.timestep / self.mass > 2.5:
+            # RK4 is stable on -lambda h for lambda h < 2.78; euler/implicitfast take the drag implicitly.
+            raise ValueError(f"rk4 integrates the drag explicitly and is unstable at kv * timestep / mass = "
+                             f"{self.kv * m.opt.timestep / self.mass:g} (needs < 2.5): use more substeps, "
+                             f"or the euler or implicitfast integrator")
         self.checkpoint = checkpoint
         self.mj_model = m  # CPU model, for rendering and checks
         self.model = mjx.put_model(m, impl="jax")
@@ -199,12 +216,12 @@ class MJXBody:
 
     @classmethod
     def soft(cls, **kwargs) -> "MJXBody":
-        """A soft servo (time constant 0.5 s, half a control step) resolved by 10 substeps."""
+        """A soft drive (time constant 0.5 s, half a control step) resolved by 10 substeps."""
         return cls(**{"kv": 2.0, "substeps": 10, **kwargs})
 
     @property
     def time_constant(self) -> float:
-        """Servo time constant m / kv (s)."""
+        """The drive's time constant m / kv (s)."""
         return self.mass / self.kv
 
     # ---- body protocol ------------------------------------------------------
@@ -213,7 +230,7 @@ class MJXBody:
         return MJXState(pos, jnp.zeros_like(pos))
 
     def command(self, action: jax.Array) -> jax.Array:
-        """Actor output (2,) -> servo target velocities (vx, vy): the thesis's v (eq. 4.3a)."""
+        """Actor output (2,) -> drive commands, the target velocities (vx, vy): the thesis's v (eq. 4.3a)."""
         n = safe_norm(action)
         return self.max_speed * jnp.tanh(n) * action / (n + 1e-6)
 
