@@ -138,7 +138,8 @@ class MJXBody:
 
     Every keyword left as None takes the XML's value. `kv`: drive gain and drag (N s/m);
     `mass` (kg); `substeps`: `mjx.step` calls per control step; `integrator`:
-    "implicitfast" (default), "euler" or "rk4"; `checkpoint`: rematerialise each
+    "euler" (the XML's; joint damping implicit), "implicitfast" (the same step here)
+    or "rk4" (explicit: needs kv * timestep / mass < 2.5); `checkpoint`: rematerialise each
     substep in the backward pass (less memory, more compute);
     `translation_invariant`: step from the origin and add the displacement
     (exact for this model, see `physics_step`; 3x cheaper gradients); None:
