@@ -217,9 +217,13 @@ def test_short_mjx_training_raises_validation_reward():
     assert after > 23.0
 
 
-def test_bench_rows_report_both_bodies():
+def test_bench_rows_report_both_bodies(monkeypatch):
+    import mbptt_mjx.organism as organism
     from mbptt_mjx.bench_organism import bench_rows
 
+    # a 2-substep MJX body, so that the physics-steps column is checked as a product
+    make_body = organism.make_body
+    monkeypatch.setattr(organism, "make_body", lambda name: MJXBody(substeps=2) if name == "mjx" else make_body(name))
     cfg = OrganismConfig(task=OrganismTaskConfig(horizon=4), memory_nodes=2)
     rows = bench_rows("cpu", batches=(8,), cfg=cfg, min_time=0.0, max_repeats=2)
     assert [r["body"] for r in rows] == ["analytic", "mjx"]
@@ -227,5 +231,5 @@ def test_bench_rows_report_both_bodies():
         assert r["control_steps_per_s_forward"] > 0 and r["control_steps_per_s_grad"] > 0
         assert r["grad_over_forward"] == pytest.approx(r["control_steps_per_s_forward"] / r["control_steps_per_s_grad"])
     mjx_row = rows[1]
-    assert mjx_row["substeps"] == 1
-    assert mjx_row["physics_steps_per_s_grad"] == pytest.approx(mjx_row["control_steps_per_s_grad"])
+    assert mjx_row["substeps"] == 2
+    assert mjx_row["physics_steps_per_s_grad"] == pytest.approx(2 * mjx_row["control_steps_per_s_grad"])
