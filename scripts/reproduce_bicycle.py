@@ -60,6 +60,9 @@ def parse(argv=None):
     p.add_argument("--long-episodes", type=int, default=100, help="rides of the 1 km task (0: skip)")
     p.add_argument("--long-steps", type=int, default=60_000)
     p.add_argument("--variants", default=",".join(VARIANTS), help="comma-separated subset of the variants")
+    p.add_argument("--train-only", action="store_true",
+                   help="train (or resume) the variants and stop: no figures, targets or table. Variants trained "
+                   "in parallel processes this way, into one --out, are reported by a last run without it")
     return p.parse_args(argv)
 
 
@@ -97,16 +100,17 @@ def train_variant(name: str, args, out: Path) -> dict:
               f"({curve['wall_s'][-1]:.0f} s)", flush=True)
 
     resume = (run_dir / "checkpoints").exists()
-    previous = out / "results.json"
-    if resume and previous.exists():  # a finished or interrupted run: keep its curve, add new points
-        old = json.loads(previous.read_text()).get("curves", {}).get(name)
-        if old:
-            curve.update(old)
+    saved = run_dir / "curve.json"  # written at every validation, so an interrupted run keeps its curve
+    if resume and saved.exists():
+        curve.update(json.loads(saved.read_text()))
     if not curve["iteration"]:
         record(0, template.params)
 
     def hook(it, ts, _hist):
+        if curve["iteration"] and it <= curve["iteration"][-1]:
+            return  # already recorded before an interruption
         record(it, ts.params)
+        ckpt.atomic_write_json(saved, curve)
 
     ts, _ = fit(trainer, seeds, out_dir=run_dir, meta={"experiment": "bicycle", "config": exp.to_json()},
                 progress=False, hooks=[hook], resume=resume)
@@ -268,6 +272,8 @@ def main(argv=None) -> int:
         raise SystemExit(f"unknown variant {bad[0]!r}; choose from {list(VARIANTS)}")
     print(f"devices: {jax.devices()}", flush=True)
     results = [train_variant(n, args, out) for n in names]
+    if args.train_only:
+        return 0
     fig_4_5(results, out / "fig4_5.png")
     by_name = {r["name"]: r for r in results}
     fig_4_6(by_name, out / "fig4_6.png")
@@ -278,7 +284,7 @@ def main(argv=None) -> int:
     md = table(results, tgt, args)
     (out / "table.md").write_text(md)
     ckpt.atomic_write_json(out / "results.json", {
-        "args": vars(args), "device": str(jax.devices()[0]),
+        "args": vars(args), "device": f"{jax.devices()[0].platform}: {jax.devices()[0].device_kind}",
         "curves": {r["name"]: r["curve"] for r in results}, "targets": tgt})
     print(md)
     return 0
