@@ -231,3 +231,37 @@ def whipple_eigenvalues_png(path: str | Path, reference: dict, mujoco: dict | No
     ax.grid(alpha=0.3)
     ax.legend(fontsize=7, loc="upper left")
     return save(fig, path)
+
+
+def bicycle_compare_png(path: str | Path, cases: dict, dt: float, *, title: str) -> Path:
+    """One row per case: roll, steer and front-tyre path of each body's ride.
+    `cases`: name -> {body label: stacked BikeState-like object with omega, theta, xf, yf}."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(len(cases), 3, figsize=(13, 3.3 * len(cases)), squeeze=False)
+    styles = {"analytic": dict(color="tab:blue"), "mujoco": dict(color="tab:orange", ls="--")}
+    for row, (case, rides) in enumerate(cases.items()):
+        for label, r in rides.items():
+            t = np.arange(len(np.asarray(r.omega))) * dt
+            kw = styles.get(label, {})
+            axes[row, 0].plot(t, np.degrees(np.asarray(r.omega)), label=label, **kw)
+            axes[row, 1].plot(t, np.degrees(np.asarray(r.theta)), label=label, **kw)
+            axes[row, 2].plot(np.asarray(r.xf), np.asarray(r.yf), label=label, **kw)
+        axes[row, 0].set_ylabel(f"{case}\nroll omega (deg)")
+        axes[row, 1].set_ylabel("steer theta (deg)")
+        axes[row, 2].set_ylabel("front tyre y (m)")
+        axes[row, 2].set_aspect("equal", adjustable="datalim")
+        for lim in (12, -12):
+            axes[row, 0].axhline(lim, color="k", ls=":", lw=0.8)
+    for ax in axes[-1, :2]:
+        ax.set_xlabel("time (s)")
+    axes[-1, 2].set_xlabel("front tyre x (m)")
+    for ax in axes.flat:
+        ax.grid(alpha=0.3)
+    axes[0, 0].legend(fontsize=8)
+    fig.suptitle(title, fontsize=11)
+    fig.tight_layout()
+    return save(fig, path)

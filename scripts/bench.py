@@ -9,8 +9,10 @@ Sections (``--only a,b``; default all that the machine allows):
   defaults, compile included; `mbptt_mjx.bench.time_to_target`);
 * ``startup``: the first chunk of a fresh run (compile included), with and
   without the ahead-of-time compile of `learn.fit` (`mbptt_mjx.bench.startup`);
-* ``bicycle``: the bicycle's control steps/s forward and with gradients
-  (batch 100 x 1,000-step rides);
+* ``bicycle``: the bicycle's control steps/s (and, for the MJX bodies,
+  `mjx.step` calls/s) forward and with gradients, on ``--bicycle-bodies``
+  (analytic, mjx-randlov, mjx-benchmark) at ``--bicycle-batches`` rides of
+  ``--bicycle-steps`` control steps;
 * ``maze``: wall time of the full tabular table 3.2;
 * ``render``: frames per second of `mbptt render`'s organism scene at each
   ``--render-sizes`` (render only, and with the mp4 encoding;
@@ -59,6 +61,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--only", default=",".join(SECTIONS), help=f"comma-separated sections from {SECTIONS}")
     p.add_argument("--batches", default="100,1000,10000", help="organism batch sizes")
     p.add_argument("--bodies", default="analytic,mjx", help="organism bodies")
+    p.add_argument("--bicycle-bodies", default="analytic,mjx-randlov,mjx-benchmark", help="bicycle bodies")
+    p.add_argument("--bicycle-batches", default="100", help="bicycle batch sizes (rides)")
+    p.add_argument("--bicycle-steps", type=int, default=1000, help="control steps per bicycle ride")
     p.add_argument("--target", type=float, action="append",
                    help="time-to-target validation rewards (default 23.88 analytic; 23.0 mjx)")
     p.add_argument("--max-seconds", type=float, default=600, help="give up on a time-to-target after this")
@@ -107,7 +112,10 @@ def main(argv: list[str] | None = None) -> int:
                              for b in args.bodies.split(",") for pre in (True, False)]
         checkpoint_partial()
     if "bicycle" in only:
-        result["bicycle"] = bench.bench_rows("bicycle", ["analytic"], [100], steps=1000, min_time=float("inf"), max_repeats=3)
+        result["bicycle"] = bench.bench_rows(
+            "bicycle", [b for b in args.bicycle_bodies.split(",") if b],
+            [int(n) for n in args.bicycle_batches.split(",") if n], steps=args.bicycle_steps,
+            min_time=float("inf"), max_repeats=3)
         checkpoint_partial()
     if "maze" in only:
         result["maze"] = bench.maze_table(trials=args.maze_trials, episodes=args.maze_episodes)

@@ -30,7 +30,7 @@ def _angle(text: str) -> float:
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser("bicycle", help="the Randløv bicycle (thesis ch. 4.3, appendix 2)",
                        description="Balance the Randløv & Alstrøm (1998) bicycle and ride it to a goal by BPTT.")
-    bsub = p.add_subparsers(dest="command", metavar="{simulate,train,eval,whipple}")
+    bsub = p.add_subparsers(dest="command", metavar="{simulate,train,eval,compare,whipple}")
     bsub.required = True
     fmt = common.HelpFormatter
 
@@ -66,8 +66,27 @@ def register(sub: argparse._SubParsersAction) -> None:
     e.add_argument("--goal-angle", type=_angle, help="degrees off the initial heading (default: the training task's)")
     e.add_argument("--steps", type=common.positive_int, help="steps per ride (default: the training horizon)")
     e.add_argument("--lean-noise", type=common.nonneg_float, help="m, uniform noise on d (default: the training task's)")
+    e.add_argument("--body", choices=BODIES_CHOICES(), help="refuse the checkpoint unless it was trained on this body")
     e.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     e.set_defaults(func=cmd_eval)
+
+    c = bsub.add_parser("compare", formatter_class=fmt, help="the analytic against the MJX (randlov) bicycle",
+                        description="Ride the analytic Randløv model and the MJCF bicycle with Randløv's parameters "
+                                    "on MJX (mjx-randlov) from the same start under the same open-loop inputs "
+                                    "(three cases: a constant torque, a constant lean, an initial roll) and, with "
+                                    "--checkpoint, under the same trained controller; print how they differ and "
+                                    "plot roll, steer and paths.")
+    c.add_argument("--torque", type=common.finite_float, default=0.1, help="T of the torque case (N m)")
+    c.add_argument("--lean", type=common.finite_float, default=0.01, help="d of the lean case (m)")
+    c.add_argument("--omega0", type=common.finite_float, default=0.02, help="initial roll of the roll case (rad)")
+    c.add_argument("--steps", type=common.positive_int, default=300, help="steps of 0.01 s per open-loop ride")
+    c.add_argument("--checkpoint", help="also ride both bodies with this bicycle checkpoint's controller "
+                                        "(its first seed; a file or run folder)")
+    c.add_argument("--controlled-steps", type=common.positive_int, default=1000,
+                   help="steps of the controlled ride")
+    c.add_argument("--json", action="store_true", help="print one JSON object on stdout")
+    c.add_argument("--out", metavar="DIR", help="write compare.json and compare.png there")
+    c.set_defaults(func=cmd_compare)
 
     w = bsub.add_parser("whipple", formatter_class=fmt, help="the MuJoCo benchmark bicycle against the Whipple benchmark",
                         description="Eigenvalues against speed (0.5-10 m/s, steps of 0.1) and the weave and capsize "
@@ -79,11 +98,18 @@ def register(sub: argparse._SubParsersAction) -> None:
     w.set_defaults(func=cmd_whipple)
 
 
+def BODIES_CHOICES() -> tuple[str, ...]:
+    from mbptt_mjx.experiments.bicycle import BODIES
+
+    return BODIES
+
+
 def add_body_option(p: argparse.ArgumentParser) -> None:
     from mbptt_mjx.experiments.bicycle import BODIES
 
     p.add_argument("--body", "--model", dest="body", choices=BODIES, default="analytic",
-                   help="bicycle body: the Randløv equations (--model is accepted as an alias)")
+                   help="bicycle body: the Randløv equations (analytic) or the MJCF bicycle on MJX with "
+                        "Randløv's or the Whipple benchmark's parameters (--model is accepted as an alias)")
 
 
 def add_task_options(p: argparse.ArgumentParser) -> None:
@@ -118,16 +144,26 @@ def experiment_config(args: argparse.Namespace):
 
 
 def cmd_simulate(args: argparse.Namespace) -> int:
-    from mbptt_mjx.bodies import randlov as phys
-
     import numpy as np
 
+    from mbptt_mjx.bodies import randlov as phys
+    from mbptt_mjx.experiments.bicycle import make_body, open_loop, task_params
+
     params = phys.BicycleParams()
+    if args.body == "analytic":  # the original model: no omega clip
+        body = phys.RandlovBody(params, wheelbase=args.wheelbase, clip_omega=False)
+    elif args.wheelbase != "always":
+        raise CLIError(f"--wheelbase {args.wheelbase} is an option of the analytic body's kinematics; "
+                       f"the {args.body} body has none")
+    else:
+        body = make_body(args.body)
     try:
-        s0 = phys.initial_state(params, omega=args.omega0)
-        traj = phys.simulate(params, s0, args.torque, args.lean, args.steps, wheelbase=args.wheelbase)
+        s0 = phys.initial_state(task_params(body, params), omega=args.omega0)
+        traj = open_loop(body, s0, args.torque, args.lean, args.steps)
     except ValueError as e:
         raise CLIError(str(e)) from None
+    if not np.all(np.isfinite(np.asarray(traj.omega))):
+        raise CLIError(f"the {args.body} simulation diverged (non-finite state); try a smaller torque or lean")
     names = {"omega": "omega", "omega_dot": "omega_dot", "theta": "theta", "theta_dot": "theta_dot",
              "x_f": "xf", "y_f": "yf", "x_b": "xb", "y_b": "yb", "psi": "psi"}
     out = {k: np.asarray(getattr(traj, f)).tolist() for k, f in names.items()}
@@ -137,14 +173,14 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         common.emit_json(out)
     else:
         fa = out["fallen_at"]
-        print(f"{args.steps} steps, T={args.torque} N m, d={args.lean} m: "
+        print(f"{args.body}, {args.steps} steps, T={args.torque} N m, d={args.lean} m: "
               + (f"fallen (|omega| > pi/15) after {fa} steps" if fa is not None else "never fallen")
               + f"; final omega {out['omega'][-1]:.4f} rad, theta {out['theta'][-1]:.4f} rad, "
                 f"front tyre ({out['x_f'][-1]:.3f}, {out['y_f'][-1]:.3f}) m, psi {out['psi'][-1]:.4f} rad")
     return 0
 
 
-def rebuild(meta: dict, **task_changes):
+def rebuild(meta: dict, expect_body: str | tuple[str, ...] | None = None, **task_changes):
     import dataclasses
 
     from mbptt_mjx.experiments.bicycle import BicycleConfig, make_env
@@ -152,6 +188,9 @@ def rebuild(meta: dict, **task_changes):
     if meta.get("experiment") != "bicycle":
         raise CLIError(f"this checkpoint is a {meta.get('experiment')!r} run, not a bicycle run")
     exp = BicycleConfig.from_json(meta["config"])
+    wanted = (expect_body,) if isinstance(expect_body, str) else expect_body
+    if wanted and exp.body not in wanted:
+        raise CLIError(f"this checkpoint was trained on the {exp.body} body, not on {' or '.join(wanted)}")
     if task_changes:
         try:
             exp = dataclasses.replace(exp, task=dataclasses.replace(exp.task, **task_changes))
@@ -221,7 +260,8 @@ def cmd_eval(args: argparse.Namespace) -> int:
         changes["horizon"] = args.steps
     if args.lean_noise is not None:
         changes["lean_noise"] = args.lean_noise
-    train, ts, meta = common.load_checkpoint(args.checkpoint, lambda m: rebuild(m, **changes))
+    train, ts, meta = common.load_checkpoint(args.checkpoint,
+                                             lambda m: rebuild(m, expect_body=args.body, **changes))
     tk = train.env.cfg
     result = evaluate_checkpoint(train, ts, args.episodes, args.seed, tk.horizon)
     result.update(iteration=meta["iteration"], seed=args.seed, steps=tk.horizon, goal_distance=tk.goal_distance,
@@ -235,6 +275,67 @@ def cmd_eval(args: argparse.Namespace) -> int:
               f"reached {result['goal_reached_fraction']:.3f}")
     return 0
 
+
+
+def cmd_compare(args: argparse.Namespace) -> int:
+    import dataclasses
+    from pathlib import Path
+
+    import jax
+    import numpy as np
+
+    from mbptt_mjx.bodies import randlov as phys
+    from mbptt_mjx.experiments import bicycle as B
+    from mbptt_mjx.learn.train import unstack
+
+    ckpt_parts = None
+    if args.checkpoint:  # checked before anything is simulated
+        ckpt_parts = common.load_checkpoint(args.checkpoint, lambda m: rebuild(m, expect_body=B.COMPARE_BODIES))
+    params = phys.BicycleParams()
+    dt = float(params.dt)
+    bodies = {"analytic": phys.RandlovBody(params, clip_omega=False), "mujoco": B.make_body("mjx-randlov")}
+    cases = {"torque": (args.torque, 0.0, 0.0), "lean": (0.0, args.lean, 0.0), "roll": (0.0, 0.0, args.omega0)}
+    rides, result = {}, {"bodies": {"analytic": "analytic", "mujoco": "mjx-randlov"}, "dt": dt, "cases": {}}
+    for case, (torque, lean, omega0) in cases.items():
+        start = phys.initial_state(params, omega=omega0)
+        rides[case] = {k: B.open_loop(b, start, torque, lean, args.steps) for k, b in bodies.items()}
+        result["cases"][case] = {"torque": torque, "lean": lean, "omega0": omega0, "steps": args.steps,
+                                 **B.ride_metrics(rides[case]["analytic"], rides[case]["mujoco"], dt)}
+    if ckpt_parts is not None:
+        train, ts, meta = ckpt_parts
+        exp = B.BicycleConfig.from_json(meta["config"])
+        key = jax.random.key(args.controlled_steps)
+        bike, goal = train.env.sample_start(key)
+        one = unstack(ts.params, 0)
+        ctl = {}
+        for label, name in (("analytic", "analytic"), ("mujoco", "mjx-randlov")):
+            env = B.make_env(dataclasses.replace(exp, body=name))
+            ctl[label] = B.controlled_ride(env, train.policy, one, bike, goal, args.controlled_steps)
+        rides["controller"] = ctl
+        result["cases"]["controller"] = {"checkpoint": str(args.checkpoint), "trained_on": exp.body,
+                                         "steps": args.controlled_steps, "goal": np.asarray(goal).tolist(),
+                                         **B.ride_metrics(ctl["analytic"], ctl["mujoco"], dt)}
+    for case, r in result["cases"].items():
+        for k in ("time_to_fall_s", "rms_roll_difference_rad", "max_path_deviation_m"):
+            result.setdefault(k, {})[case] = r[k]
+    if args.out:
+        from mbptt_mjx.checkpoint import atomic_write_json
+        from mbptt_mjx.figures import bicycle_compare_png
+
+        d = Path(args.out)
+        atomic_write_json(d / "compare.json", result)
+        bicycle_compare_png(d / "compare.png", rides, dt,
+                            title="analytic Randløv model (solid) against the MJCF bicycle on MJX (dashed)")
+        common.log(f"wrote {d / 'compare.json'} and {d / 'compare.png'}")
+    if args.json:
+        common.emit_json(result)
+    else:
+        for case, r in result["cases"].items():
+            tf = r["time_to_fall_s"]
+            print(f"{case:10s} fell after: analytic {tf['analytic']} s, mujoco {tf['mujoco']} s; "
+                  f"RMS roll difference {r['rms_roll_difference_rad']:.4f} rad, "
+                  f"largest path deviation {r['max_path_deviation_m']:.3f} m (over {r['compared_steps']} steps)")
+    return 0
 
 
 def cmd_whipple(args: argparse.Namespace) -> int:

@@ -1,12 +1,17 @@
 """The bicycle experiment (thesis ch. 4.3): one typed config -> env (task + body) and actor.
 
 Bodies are looked up by name: "analytic" (:class:`~mbptt_mjx.bodies.randlov.RandlovBody`,
-the Randløv equations). The MJCF bicycle of a later issue adds its names here.
+the Randløv equations), "mjx-randlov" and "mjx-benchmark"
+(:class:`~mbptt_mjx.bodies.bicycle_mjx.MJXBicycleBody`, the MJCF bicycle on MJX
+with Randløv's or the Whipple benchmark's parameters). The task is the same
+for all three; for an MJX body the task's speed and wheelbase (progress ratio,
+randomised starts) are the body's.
 """
 
 from __future__ import annotations
 
 import dataclasses
+import functools
 from typing import Any
 
 import jax
@@ -17,7 +22,7 @@ from mbptt_mjx.learn.rollout import rollout, survival
 from mbptt_mjx.policy import ActorConfig
 from mbptt_mjx.tasks.bicycle import BicycleEnv, BicycleTaskConfig
 
-BODIES = ("analytic",)
+BODIES = ("analytic", "mjx-randlov", "mjx-benchmark")
 
 # the thesis's actor: 2 x 24 tanh, dense shortcuts, tanh outputs, N(0, 0.001) weights
 THESIS_ACTOR = ActorConfig(hidden=(24, 24), output_activation="tanh", shortcuts=True, init_std=0.001)
@@ -55,13 +60,53 @@ class BicycleConfig:
 
 def make_body(name: str, cfg: BicycleTaskConfig = BicycleTaskConfig(),
               params: phys.BicycleParams = phys.BicycleParams()) -> Any:
+    """The body `name`. The analytic body takes the task's physics options (wheelbase, chord, clip_omega);
+    an MJX body has none of them (its bicycle is a rigid-body model: a fallen bicycle lies on the ground)."""
     if name == "analytic":
         return phys.RandlovBody(params, wheelbase=cfg.wheelbase, chord=cfg.chord, clip_omega=cfg.clip_omega)
+    if name in ("mjx-randlov", "mjx-benchmark"):
+        return _mjx_body(name.removeprefix("mjx-"), bool(jax.config.jax_enable_x64))
     raise ValueError(f"unknown body {name!r}; choose one of {', '.join(BODIES)}")
 
 
+@functools.lru_cache(maxsize=None)
+def _mjx_body(params: str, x64: bool):  # one body per parameter set and precision (building settles a ride)
+    from mbptt_mjx.bodies.bicycle_mjx import MJXBicycleBody
+
+    return MJXBicycleBody(params)
+
+
+def task_params(body: Any, params: phys.BicycleParams = phys.BicycleParams()) -> phys.BicycleParams:
+    """The task's constants for `body`: an MJX body's forward speed and wheelbase replace Randløv's."""
+    if getattr(body, "speed", None) is None:
+        return params
+    return params._replace(v=body.speed, l=body.wheelbase)
+
+
 def make_env(cfg: BicycleConfig, params: phys.BicycleParams = phys.BicycleParams()) -> BicycleEnv:
-    return BicycleEnv(make_body(cfg.body, cfg.task, params), cfg.task, params)
+    body = make_body(cfg.body, cfg.task, params)
+    return BicycleEnv(body, cfg.task, task_params(body, params))
+
+
+def open_loop(body: Any, start: phys.BikeState, torque: Any, lean: Any, steps: int) -> phys.BikeState:
+    """Ride `body` from `start` under constant (or (steps,)-shaped) torque and lean: the stacked
+    BikeState views, (steps + 1, ...) with index 0 the start."""
+    if not isinstance(steps, int) or isinstance(steps, bool) or steps <= 0:
+        raise ValueError(f"steps must be a positive integer, got {steps!r}")
+    s0 = body.init(start)
+    dtype = body.bike(s0).omega.dtype
+    inputs = (jnp.broadcast_to(jnp.asarray(torque, dtype), (steps,)), jnp.broadcast_to(jnp.asarray(lean, dtype), (steps,)))
+
+    @jax.jit
+    def ride(s0, inputs):
+        def one(s, tl):
+            n = body.step(s, tl[0], tl[1])
+            return n, body.bike(n)
+
+        _, traj = jax.lax.scan(one, s0, inputs)
+        return jax.tree_util.tree_map(lambda a, b: jnp.concatenate([a[None], b]), body.bike(s0), traj)
+
+    return ride(s0, inputs)
 
 
 # ---- evaluation ------------------------------------------------------------
@@ -114,3 +159,37 @@ def default_train_config(exp: BicycleConfig | None = None):
 
     return TrainConfig(iterations=1000, batch_size=100, lr=1e-2, grad_clip=1.0, eval_every=50,
                        val_episodes=100, val_seed=20231)
+
+
+# ---- analytic against MJX ----------------------------------------------------
+COMPARE_BODIES = ("analytic", "mjx-randlov")
+
+
+def ride_metrics(a: phys.BikeState, b: phys.BikeState, dt: float) -> dict:
+    """Numbers of two rides (stacked BikeState views of the same length): each one's time to fall
+    (|omega| > pi/15, s, None if never), the RMS roll difference and the largest distance between the
+    front tyres' paths, both over the steps before either fell."""
+    import numpy as np
+
+    fa, fb = phys.fallen_at(np.asarray(a.omega)), phys.fallen_at(np.asarray(b.omega))
+    n = len(np.asarray(a.omega))
+    upto = min(x for x in (fa, fb, n) if x is not None)
+    upto = max(upto, 1)
+    da = np.asarray(a.omega)[:upto] - np.asarray(b.omega)[:upto]
+    path = np.hypot(np.asarray(a.xf)[:upto] - np.asarray(b.xf)[:upto], np.asarray(a.yf)[:upto] - np.asarray(b.yf)[:upto])
+    return {"time_to_fall_s": {"analytic": None if fa is None else fa * dt, "mujoco": None if fb is None else fb * dt},
+            "rms_roll_difference_rad": float(np.sqrt(np.mean(da ** 2))),
+            "max_path_deviation_m": float(path.max()), "compared_steps": int(upto)}
+
+
+def controlled_ride(env: BicycleEnv, policy: Any, params: Any, bike: phys.BikeState, goal: jax.Array,
+                    steps: int) -> phys.BikeState:
+    """The stacked BikeState views of a closed-loop ride of `policy` on `env` from (bike, goal)."""
+    @jax.jit
+    def ride(params):
+        s0 = env.reset_to(bike, goal)
+        _, traj = rollout(env, policy, params, s0, steps, record=True)
+        views = jax.vmap(env.body.bike)(traj.state.body)
+        return jax.tree_util.tree_map(lambda a, b: jnp.concatenate([a[None], b]), env.body.bike(s0.body), views)
+
+    return ride(params)

@@ -1,0 +1,259 @@
+"""The MJCF bicycle (:mod:`.bicycle_mjcf`) as a body of the bicycle task, differentiable through `mjx.step`.
+
+Bodies ``mjx-randlov`` and ``mjx-benchmark`` (:class:`MJXBicycleBody`): the
+same protocol as the analytic :class:`~mbptt_mjx.bodies.randlov.RandlovBody`
+(``init(bike)``, ``step(state, T, d)``, ``bike(state)``), so the task, its
+rewards, penalties, termination and goals are shared unchanged.
+
+Physics (docs/bicycle_mjx.md says how each choice was measured):
+
+* one control step of the task (0.01 s) is ``substeps`` calls of `mjx.step`
+  (default 2, timestep 5 ms; the contacts' time constant is then 2 timesteps,
+  10 ms, the stiffest MuJoCo allows at that step);
+* the constraint solver runs ``solver_iterations = 1`` Newton iteration, warm
+  started from the previous step's accelerations (``qacc_warmstart`` is part
+  of the carried state). MJX's solver loop is reverse-differentiable only
+  with one iteration; from settled rolling one Newton iteration is the
+  converged solve (it matched CPU MuJoCo at 100 iterations to 1e-14 over
+  300 steps in float64: ``tests/test_bicycle_mjx.py``);
+* the handlebar torque T drives the steering motor (N m); the lean d is the
+  target of the rider's slide servo, moved linearly from the last target to
+  the new one over the substeps of the control step. The rider's servo is
+  softened from the linearisation model's 300 rad/s to ``lean_rate``
+  (30 rad/s, critically damped) so that the +-2 cm commands of the task, which
+  can flip every 10 ms, do not throw the wheels off the ground (a servo of
+  300 rad/s does: the test of that name);
+* the rear-wheel drive holds the forward speed (its target set once on a
+  settled ride, :func:`~mbptt_mjx.bodies.bicycle_linear.settle`).
+
+State mapping (the task's :class:`~mbptt_mjx.bodies.randlov.BikeState` view,
+the analytic model's conventions): the bicycle rides on the world's x-y
+plane, heading psi measured from +y counter-clockwise (forward =
+(-sin psi, cos psi)); omega is the roll of the rear frame, positive leaning
+left; theta the steering hinge's angle, positive steering left; (x_b, y_b)
+and (x_f, y_f) the tyres' ground contact points; omega_ddot the change of
+omega_dot over the last control step divided by its length.
+
+Every step runs with the rear frame moved to x = y = 0 and the displacement
+added back (the dynamics on a flat plane do not depend on where the bicycle
+is; this keeps float32 precise on the 1 km task).
+"""
+
+from __future__ import annotations
+
+import contextlib
+import math
+import sys
+from typing import NamedTuple
+
+import jax
+import jax.numpy as jnp
+import numpy as np
+
+with contextlib.redirect_stdout(sys.stderr):  # mujoco.mjx prints a Warp notice on stdout
+    from mujoco import mjx
+
+from mbptt_mjx.bodies import bicycle_mjcf as mjcf_bike
+from mbptt_mjx.bodies.randlov import BikeState, heading
+
+PARAMETER_SETS = mjcf_bike.PARAMETER_SETS
+CONTROL_DT = 0.01  # s, the task's control step (Randløv's dt)
+FALLEN_LIMIT = math.pi / 4  # rad of roll: past this the bicycle has fallen and lies still
+
+
+class MJXBikeState(NamedTuple):
+    """All that `mjx.step` needs from one control step to the next, and the lean target."""
+
+    qpos: jax.Array  # (nq,) free joint (x, y, z, quaternion), lean, rear wheel, steer, front wheel
+    qvel: jax.Array  # (nv,)
+    warmstart: jax.Array  # (nv,) the solver's warm start (the last accelerations)
+    lean: jax.Array  # () m, the rider's slide target at the end of the last control step
+    omega_ddot: jax.Array  # () rad/s^2 over the last control step
+
+
+def _quat_mul(a, b):
+    w1, x1, y1, z1 = a[0], a[1], a[2], a[3]
+    w2, x2, y2, z2 = b[0], b[1], b[2], b[3]
+    return jnp.stack([w1 * w2 - x1 * x2 - y1 * y2 - z1 * z2, w1 * x2 + x1 * w2 + y1 * z2 - z1 * y2,
+                      w1 * y2 - x1 * z2 + y1 * w2 + z1 * x2, w1 * z2 + x1 * y2 - y1 * x2 + z1 * w2])
+
+
+def _quat_mat(q):
+    w, x, y, z = q[0], q[1], q[2], q[3]
+    return jnp.stack([
+        jnp.stack([1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)]),
+        jnp.stack([2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)]),
+        jnp.stack([2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)]),
+    ])
+
+
+def _axis_quat(axis, angle):
+    axis = jnp.asarray(axis)
+    return jnp.concatenate([jnp.cos(angle / 2)[None], jnp.sin(angle / 2) * axis])
+
+
+def _rodrigues(axis, angle, v):
+    """v rotated by `angle` about the unit `axis`."""
+    c, s = jnp.cos(angle), jnp.sin(angle)
+    return v * c + jnp.cross(axis, v) * s + axis * jnp.dot(axis, v) * (1 - c)
+
+
+def _contact_point(centre, axle, radius):
+    """Lowest point of a thin wheel of `radius` at `centre` with unit `axle` (the ground contact)."""
+    down = jnp.array([0.0, 0.0, -1.0], centre.dtype)
+    in_plane = down - jnp.dot(down, axle) * axle
+    return centre + radius * in_plane / jnp.sqrt(jnp.sum(in_plane ** 2) + 1e-12)
+
+
+class MJXBicycleBody:
+    """The MJCF bicycle on MJX as a bicycle-task body (module docstring).
+
+    `params`: "randlov" or "benchmark" (:func:`~mbptt_mjx.bodies.bicycle_mjcf.spec`);
+    `speed`: forward speed (m/s; default: the parameter set's: 10 km/h for
+    randlov, 5 m/s for benchmark); `substeps`: `mjx.step` calls per 0.01 s
+    control step; `solver_iterations`, `ls_iterations`: MJX's Newton solver
+    (1 iteration: reverse-differentiable); `lean_rate`: the rider servo's
+    natural frequency (rad/s; None: the model's 300).
+    """
+
+    def __init__(self, params: str = "randlov", *, speed: float | None = None, substeps: int = 2,
+                 solver_iterations: int = 1, ls_iterations: int = 4, lean_rate: float | None = 30.0):
+        import mujoco
+
+        from mbptt_mjx.bodies import bicycle_linear
+
+        if params not in PARAMETER_SETS:
+            raise ValueError(f"unknown bicycle parameter set {params!r}; choose one of {', '.join(PARAMETER_SETS)}")
+        if not isinstance(substeps, int) or substeps <= 0:
+            raise ValueError(f"substeps must be a positive integer, got {substeps!r}")
+        if not isinstance(solver_iterations, int) or solver_iterations <= 0:
+            raise ValueError(f"solver_iterations must be a positive integer, got {solver_iterations!r}")
+        if lean_rate is not None and not (lean_rate > 0 and math.isfinite(lean_rate)):
+            raise ValueError(f"lean_rate must be a positive number (rad/s) or None, got {lean_rate!r}")
+        spec = mjcf_bike.spec(params)
+        self.speed = float(spec.speed if speed is None else speed)
+        if not (0 < self.speed <= 20):
+            raise ValueError(f"speed must be in (0, 20] m/s, got {speed!r}")
+        dt = CONTROL_DT / substeps
+        spec = spec.replace(speed=self.speed).with_contact(timestep=dt, solref=(max(0.002, 2 * dt), 1.0))
+        if lean_rate is not None:
+            spec = spec.replace(lean_kp=spec.rider.mass * lean_rate ** 2, lean_kv=None)
+        self.name = f"mjx-{params}"
+        self.params, self.spec, self.substeps, self.lean_rate = params, spec, substeps, lean_rate
+        m = mjcf_bike.model(spec)
+        # settle on CPU MuJoCo at full solver iterations: the start of every ride
+        d = bicycle_linear.settle(m, self.speed)
+        m.opt.iterations, m.opt.ls_iterations = solver_iterations, ls_iterations
+        self.mj_model = m  # CPU model (rendering, checks)
+        self.model = mjx.put_model(m, impl="jax")
+        self._data0 = mjx.make_data(self.model)
+        dtype = self._data0.qpos.dtype
+        self.ids = {a: m.actuator(a).id for a in ("steer", "lean", "drive")}
+        self.qadr = {j: int(m.jnt_qposadr[m.joint(j).id]) for j in ("lean", "steer")}
+        self.vadr = {j: int(m.jnt_dofadr[m.joint(j).id]) for j in ("lean", "steer")}
+        self.drive_ctrl = float(d.ctrl[self.ids["drive"]])
+        self.rear_radius, self.front_radius = spec.rear_radius, spec.front_radius
+        # geometry of the fork in the rear frame (rear-wheel-centre origin): steer anchor, axis, front centre
+        fork = m.body("fork").id
+        j = m.joint("steer").id
+        self._fork_pos = np.asarray(m.body_pos[fork])
+        self._steer_anchor = self._fork_pos + np.asarray(m.jnt_pos[j])
+        self._steer_axis = np.asarray(m.jnt_axis[j]) / np.linalg.norm(m.jnt_axis[j])
+        self._front_centre = self._fork_pos + np.asarray(m.body_pos[m.body("front_wheel").id])
+        # the settled ride, moved so that the rear wheel centre is over the origin, heading +x
+        q0 = np.array(d.qpos)
+        q0[:2] = 0.0
+        self._qpos0 = jnp.asarray(q0, dtype)
+        self._qvel0 = jnp.asarray(d.qvel, dtype)
+        self._warm0 = jnp.asarray(d.qacc_warmstart, dtype)
+        self.wheelbase = float(np.linalg.norm(
+            self._contacts(self._qpos0)[1][:2] - self._contacts(self._qpos0)[0][:2]))
+
+    # ---- geometry ------------------------------------------------------------
+    def _contacts(self, qpos):
+        """(rear contact, front contact) (3,) each, in world coordinates, of the pose `qpos`."""
+        dt = qpos.dtype
+        R = _quat_mat(qpos[3:7])
+        p = qpos[:3]
+        y = jnp.array([0.0, 1.0, 0.0], dt)
+        rear = _contact_point(p, R @ y, self.rear_radius)
+        axis = jnp.asarray(self._steer_axis, dt)
+        anchor = jnp.asarray(self._steer_anchor, dt)
+        theta = qpos[self.qadr["steer"]]
+        centre = anchor + _rodrigues(axis, theta, jnp.asarray(self._front_centre, dt) - anchor)
+        front = _contact_point(p + R @ centre, R @ _rodrigues(axis, theta, y), self.front_radius)
+        return rear, front
+
+    def _roll(self, qpos, qvel):
+        """(omega, omega_dot): roll of the rear frame (left positive) and its rate."""
+        R = _quat_mat(qpos[3:7])
+        f = R[:, 0]
+        fh = jnp.stack([f[0], f[1], jnp.zeros_like(f[0])])
+        fh = fh / jnp.sqrt(jnp.sum(fh ** 2) + 1e-12)
+        left = jnp.stack([-fh[1], fh[0], jnp.zeros_like(fh[0])])
+        up = R[:, 2]
+        omega = jnp.arctan2(jnp.dot(up, left), up[2])
+        omega_dot = -jnp.dot(R @ qvel[3:6], fh)  # the free joint's angular velocity is in the body frame
+        return omega, omega_dot
+
+    # ---- body protocol ---------------------------------------------------------
+    def init(self, bike: BikeState) -> MJXBikeState:
+        """The settled ride placed at the analytic start `bike`: rear tyre at (x_b, y_b), heading psi, then
+        rolled by omega about the line of the tyres' contacts and steered by theta, with the rates
+        omega_dot and theta_dot (the front tyre's position follows from the model's geometry)."""
+        dt = self._qpos0.dtype
+        q, v = self._qpos0, self._qvel0
+        yaw = jnp.asarray(bike.psi, dt) + jnp.pi / 2  # the model heads +x; psi = 0 heads +y
+        zq = _axis_quat(jnp.array([0.0, 0.0, 1.0], dt), yaw)
+        Rz = _quat_mat(zq)
+        # roll by omega (left positive = a negative rotation about the forward axis) about the ground line
+        omega = jnp.asarray(bike.omega, dt)
+        xq = _axis_quat(jnp.array([1.0, 0.0, 0.0], dt), -omega)
+        Rx = _quat_mat(xq)
+        centre = Rx @ q[:3]  # about the x axis through the origin's ground point (rear contact at (0, 0, 0))
+        pos = Rz @ centre + jnp.stack([jnp.asarray(bike.xb, dt), jnp.asarray(bike.yb, dt), jnp.zeros((), dt)])
+        quat = _quat_mul(zq, _quat_mul(xq, q[3:7]))
+        qpos = q.at[:3].set(pos).at[3:7].set(quat)
+        qpos = qpos.at[self.qadr["steer"]].set(jnp.asarray(bike.theta, dt))
+        lin = Rz @ (Rx @ v[:3])
+        qvel = v.at[:3].set(lin).at[3].add(-jnp.asarray(bike.omega_dot, dt))
+        qvel = qvel.at[self.vadr["steer"]].set(jnp.asarray(bike.theta_dot, dt))
+        return MJXBikeState(qpos, qvel, self._warm0, jnp.zeros((), dt), jnp.zeros((), dt))
+
+    def physics_step(self, s: MJXBikeState, torque, lean) -> MJXBikeState:
+        """One `mjx.step` under steering torque `torque` and lean servo target `lean`, from x = y = 0."""
+        d0 = self._data0
+        ctrl = (d0.ctrl.at[self.ids["steer"]].set(torque).at[self.ids["lean"]].set(lean)
+                .at[self.ids["drive"]].set(self.drive_ctrl))
+        xy = s.qpos[:2]
+        d = d0.replace(qpos=s.qpos.at[:2].set(0.0), qvel=s.qvel, qacc_warmstart=s.warmstart, ctrl=ctrl)
+        d = mjx.step(self.model, d)
+        return s._replace(qpos=d.qpos.at[:2].add(xy), qvel=d.qvel, warmstart=d.qacc_warmstart)
+
+    def step(self, s: MJXBikeState, torque, lean) -> MJXBikeState:
+        """One control step. A bicycle rolled past FALLEN_LIMIT lies still: it is not integrated any more,
+        and the physics is fed the settled upright ride instead, so that no gradient passes through a
+        bicycle lying on its side (whose contacts give non-finite derivatives)."""
+        omega0, omega_dot0 = self._roll(s.qpos, s.qvel)
+        torque = jnp.asarray(torque, s.qpos.dtype)
+        lean = jnp.asarray(lean, s.qpos.dtype)
+        fallen = jnp.abs(omega0) > FALLEN_LIMIT
+        safe = jax.tree_util.tree_map(lambda a, b: jnp.where(fallen, b, a), s,
+                                      s._replace(qpos=self._qpos0, qvel=self._qvel0, warmstart=self._warm0))
+        n = self.substeps
+
+        def sub(state, k):
+            return self.physics_step(state, torque, s.lean + (lean - s.lean) * ((k + 1) / n)), None
+
+        new, _ = jax.lax.scan(sub, safe, jnp.arange(n, dtype=s.qpos.dtype))
+        _, omega_dot1 = self._roll(new.qpos, new.qvel)
+        new = new._replace(lean=lean, omega_ddot=(omega_dot1 - omega_dot0) / CONTROL_DT)
+        still = s._replace(qvel=jnp.zeros_like(s.qvel), omega_ddot=jnp.zeros_like(s.omega_ddot))
+        return jax.tree_util.tree_map(lambda a, b: jnp.where(fallen, a, b), still, new)
+
+    def bike(self, s: MJXBikeState) -> BikeState:
+        rear, front = self._contacts(s.qpos)
+        omega, omega_dot = self._roll(s.qpos, s.qvel)
+        xb, yb, xf, yf = rear[0], rear[1], front[0], front[1]
+        return BikeState(omega, omega_dot, s.omega_ddot, s.qpos[self.qadr["steer"]],
+                         s.qvel[self.vadr["steer"]], xf, yf, xb, yb, heading(xf, yf, xb, yb))

@@ -1,0 +1,161 @@
+"""The MJCF bicycle on MJX as a body of the bicycle task (mbptt_mjx.bodies.bicycle_mjx).
+
+Compiling `mjx.step` with contacts is slow on a CPU (a gradient through it:
+one to two minutes), so each compiled function here is built once per module
+and shared.
+"""
+
+import jax
+import jax.numpy as jnp
+import mujoco
+import numpy as np
+import pytest
+
+from mbptt_mjx.bodies import randlov as R
+from mbptt_mjx.bodies.bicycle_mjx import FALLEN_LIMIT, MJXBicycleBody
+from mbptt_mjx.experiments import bicycle as B
+
+
+@pytest.fixture(scope="module")
+def body64():  # the suite runs in float64 (conftest.py)
+    assert jax.config.jax_enable_x64
+    return MJXBicycleBody("benchmark")
+
+
+def _start(**kw):
+    return R.initial_state(R.BicycleParams())._replace(**{k: jnp.asarray(v) for k, v in kw.items()})
+
+
+@pytest.mark.parametrize("params", ["randlov", "benchmark"])
+def test_view_matches_mujoco_kinematics_and_the_start(params):
+    """The BikeState view (tyre contacts, roll, steer, heading) of a placed start equals what CPU
+    MuJoCo computes for that pose: would catch a wrong sign of omega, a wrong fork geometry, or a start
+    placed at the wrong heading."""
+    body = MJXBicycleBody(params)
+    start = _start(omega=0.03, theta=0.05, psi=0.4, xb=5.0, yb=-2.0, omega_dot=0.1, theta_dot=-0.2)
+    s = body.init(start)
+    v = body.bike(s)
+    np.testing.assert_allclose([v.omega, v.omega_dot, v.theta, v.theta_dot, v.xb, v.yb],
+                               [0.03, 0.1, 0.05, -0.2, 5.0, -2.0], atol=1e-5)
+    m = body.mj_model
+    d = mujoco.MjData(m)
+    d.qpos[:], d.qvel[:] = np.asarray(s.qpos), np.asarray(s.qvel)
+    mujoco.mj_forward(m, d)
+    assert d.ncon == 2  # both tyres on the ground
+    rear, front = sorted((d.contact[i].pos[:2].copy() for i in range(2)),
+                         key=lambda p: np.linalg.norm(p - [5.0, -2.0]))
+    np.testing.assert_allclose([v.xb, v.yb], rear, atol=1e-3)
+    np.testing.assert_allclose([v.xf, v.yf], front, atol=1e-3)
+    # roll: the rear frame's z axis tilts to the left of the heading when omega > 0
+    R_ = d.xmat[m.body("rear_frame").id].reshape(3, 3)
+    heading = np.array([-np.sin(float(v.psi)), np.cos(float(v.psi))])
+    left = np.array([-heading[1], heading[0]])
+    assert np.dot(R_[:2, 2], left) == pytest.approx(np.sin(0.03), abs=2e-3)
+    assert float(np.hypot(v.xf - v.xb, v.yf - v.yb)) == pytest.approx(body.wheelbase, abs=0.01)
+
+
+def test_one_newton_iteration_is_the_converged_solve(body64):
+    """One solver iteration (what makes MJX reverse-differentiable) from settled rolling gives the ride of
+    CPU MuJoCo at 100 iterations to 1e-9 over 300 control steps under a steering torque and a lean."""
+    from mbptt_mjx.bodies import bicycle_mjcf
+
+    body = body64
+    m = bicycle_mjcf.model(body.spec)  # the same model at the spec's 100 iterations
+    assert m.opt.iterations == 100 and body.mj_model.opt.iterations == 1
+    s = body.init(_start())
+    d = mujoco.MjData(m)
+    d.qpos[:], d.qvel[:], d.qacc_warmstart[:] = np.asarray(s.qpos), np.asarray(s.qvel), np.asarray(s.warmstart)
+    ids = body.ids
+    d.ctrl[ids["drive"]] = body.drive_ctrl
+    n = 300
+    torque, lean = 0.02, 0.005
+    ride = jax.jit(lambda s: jax.lax.scan(lambda s, _: (body.step(s, torque, lean), None), s, None, length=n)[0])
+    end = ride(s)
+    for k in range(n):
+        for j in range(body.substeps):
+            d.ctrl[ids["steer"]] = torque
+            d.ctrl[ids["lean"]] = lean * (j + 1) / body.substeps if k == 0 else lean
+            mujoco.mj_step(m, d)
+    assert abs(float(body.bike(end).omega)) < 0.3  # still riding (a fallen MJX bicycle stops: not compared)
+    np.testing.assert_allclose(np.asarray(end.qpos), d.qpos, atol=1e-9)
+    np.testing.assert_allclose(np.asarray(end.qvel), d.qvel, atol=1e-8)
+
+
+@pytest.fixture(scope="module")
+def ride_loss(body64):
+    """Sum of omega^2 over 300 control steps (3 s) of a linear roll controller with gains k."""
+    body = body64
+    s0 = body.init(_start(omega=0.01))
+
+    def loss(k):
+        def one(s, _):
+            v = body.bike(s)
+            n = body.step(s, k[0] * v.omega + k[1] * v.omega_dot, 0.02 * jnp.tanh(k[2] * v.omega))
+            return n, body.bike(n).omega ** 2
+
+        _, om2 = jax.lax.scan(one, s0, None, length=300)
+        return jnp.sum(om2)
+
+    return jax.jit(loss), jax.jit(jax.grad(loss))
+
+
+def test_gradient_through_300_control_steps_matches_finite_differences(ride_loss):
+    """jax.grad through 300 control steps (600 `mjx.step` calls with tyre contacts) agrees with central
+    finite differences in float64 to 1e-6 relative: would catch a gradient cut at the contacts, a wrong
+    warm start, or the solver's while loop."""
+    f, g = ride_loss
+    k = jnp.array([0.5, 0.1, 0.5])
+    grad = np.asarray(g(k))
+    eps = 1e-6
+    fd = np.array([(f(k.at[i].add(eps)) - f(k.at[i].add(-eps))) / (2 * eps) for i in range(3)])
+    np.testing.assert_allclose(grad, fd, rtol=1e-6)
+    assert np.all(np.abs(fd) > 1e-5)  # not a vacuous comparison of zeros
+
+
+def test_a_fallen_bicycle_lies_still_and_its_gradient_is_finite(ride_loss, body64):
+    """A controller that throws the bicycle over: past FALLEN_LIMIT it stops moving, and the gradient of
+    the ride stays finite (a bicycle on its side gives NaN derivatives through the contacts)."""
+    f, g = ride_loss
+    k = jnp.array([-20.0, -5.0, -3.0])  # positive feedback: falls within the 3 s
+    assert float(f(k)) > 300 * 0.1  # it fell (omega^2 summed over the ride)
+    assert np.all(np.isfinite(np.asarray(g(k))))
+    body = body64
+    s = body.init(_start(omega=FALLEN_LIMIT + 0.05))
+    n = jax.jit(lambda s: body.step(s, 1.0, 0.02))(s)
+    np.testing.assert_array_equal(np.asarray(n.qpos), np.asarray(s.qpos))
+
+
+def test_task_runs_on_the_mjx_body_with_and_without_memory():
+    """The bicycle task and with_memory take the MJX body unchanged: the same observation, reward and
+    body state after a step, whether a memory cell wraps the env or not."""
+    from mbptt_mjx.memory import with_memory
+
+    exp = B.BicycleConfig(body="mjx-randlov")
+    env = B.make_env(exp)
+    assert env.params.v == pytest.approx(10 / 3.6) and env.params.l == pytest.approx(1.11, abs=1e-6)
+    menv = with_memory(env, "mgu", 2)
+    key = jax.random.key(3)
+
+    def both(key):
+        s = env.reset(key)
+        a = jnp.array([0.3, -0.2])
+        s1 = env.step(s, a)
+        ms = menv.reset(key)
+        ms1 = menv.step(ms, jnp.concatenate([a, jnp.zeros(menv.action_size - 2)]))
+        return s1, ms1
+
+    s1, ms1 = jax.jit(both)(key)
+    inner = ms1.body if hasattr(ms1.body, "qpos") else ms1.body[0]
+    np.testing.assert_allclose(np.asarray(inner.qpos), np.asarray(s1.body.qpos), atol=1e-6)
+    assert float(ms1.reward) == pytest.approx(float(s1.reward), abs=1e-6)
+    np.testing.assert_allclose(np.asarray(ms1.obs)[:6], np.asarray(s1.obs), atol=1e-6)
+    assert np.isfinite(float(s1.reward)) and float(s1.reward) > 0  # moving toward the goal
+
+
+def test_bad_parameter_sets_and_options_are_refused():
+    with pytest.raises(ValueError, match="unknown bicycle parameter set 'whipple'.*benchmark, randlov"):
+        MJXBicycleBody("whipple")
+    with pytest.raises(ValueError, match="substeps must be a positive integer, got 0"):
+        MJXBicycleBody("randlov", substeps=0)
+    with pytest.raises(ValueError, match="unknown body 'mjx'; choose one of analytic, mjx-randlov, mjx-benchmark"):
+        B.BicycleConfig(body="mjx")
