@@ -158,6 +158,25 @@ def whipple_table() -> str:
     ])
 
 
+def compare_table() -> str:
+    """The analytic against the MJX (randlov) bicycle (`mbptt bicycle compare`)."""
+    d = _load("bicycle/compare/compare.json")
+    lines = ["| case | fell after (analytic) | fell after (MJX) | RMS roll difference (rad) | largest path deviation (m) "
+             "| compared steps |", "|---|---|---|---|---|---|"]
+
+    def fell(x):
+        return "never" if x is None else f"{x:.2f} s"
+
+    for case, r in d["cases"].items():
+        label = {"torque": f"torque T = {r.get('torque')} N m", "lean": f"lean d = {r.get('lean')} m",
+                 "roll": f"initial roll {r.get('omega0')} rad",
+                 "controller": f"trained controller ({r.get('trained_on')} body)"}.get(case, case)
+        tf = r["time_to_fall_s"]
+        lines.append(f"| {label} | {fell(tf['analytic'])} | {fell(tf['mujoco'])} | {r['rms_roll_difference_rad']:.4f} | "
+                     f"{r['max_path_deviation_m']:.3f} | {r['compared_steps']} |")
+    return "\n".join(lines)
+
+
 def render_table() -> str:
     rows = _load("bench/render_cpu.json")["render"]
     lines = ["| size | camera | frames/s, render only | frames/s, render + encode | GL | machine (1-min load) |",
@@ -177,6 +196,7 @@ TABLES = {
     "maze": maze_table,
     "bicycle": bicycle_table,
     "whipple": whipple_table,
+    "compare": compare_table,
     "render": render_table,
 }
 BLOCK = re.compile(r"(<!-- generated: (\w+) -->\n)(.*?)(<!-- end: \2 -->)", re.S)

@@ -159,3 +159,70 @@ def test_bad_parameter_sets_and_options_are_refused():
         MJXBicycleBody("randlov", substeps=0)
     with pytest.raises(ValueError, match="unknown body 'mjx'; choose one of analytic, mjx-randlov, mjx-benchmark"):
         B.BicycleConfig(body="mjx")
+
+
+# ---- the CLI ---------------------------------------------------------------------
+def _cli(capsys, *argv):
+    from mbptt_mjx.cli import main
+
+    rc = main(["bicycle", *argv])
+    out = capsys.readouterr()
+    return rc, out.out, out.err
+
+
+def test_simulate_prints_the_analytic_keys_for_an_mjx_body(capsys):
+    """`simulate --body mjx-randlov` answers with the analytic model's JSON keys, from the same start,
+    and the MJX bicycle under a steering torque steers left and falls to the right (as the analytic one)."""
+    import json
+
+    rc, out, err = _cli(capsys, "simulate", "--body", "mjx-randlov", "--torque", "0.5", "--steps", "60", "--json")
+    assert rc == 0, err
+    mj = json.loads(out)
+    rc, out, _ = _cli(capsys, "simulate", "--body", "analytic", "--torque", "0.5", "--steps", "60", "--json")
+    an = json.loads(out)
+    assert set(mj) == set(an) and mj["body"] == "mjx-randlov"
+    for k in ("omega", "theta", "x_f", "y_f", "x_b", "y_b", "psi"):
+        assert len(mj[k]) == 61 and mj[k][0] == pytest.approx(an[k][0], abs=1e-5), k
+    assert mj["theta"][30] > 0.05 and an["theta"][30] > 0.05  # steered left
+    assert mj["omega"][-1] < -0.01 and an["omega"][-1] < -0.01  # leaning right
+    rear_path = np.sum(np.hypot(np.diff(mj["x_b"]), np.diff(mj["y_b"])))
+    assert rear_path == pytest.approx(0.6 * 10 / 3.6, rel=0.03)  # the drive held 10 km/h
+    rc, _, err = _cli(capsys, "simulate", "--body", "mjx-randlov", "--wheelbase", "branch", "--steps", "5")
+    assert rc == 2 and "--wheelbase branch is an option of the analytic body" in err
+
+
+def test_compare_json_and_plots(capsys, tmp_path):
+    """`compare` rides both bodies through the three open-loop cases: every number is there, the two
+    bodies start equal (zero path deviation at the start) and differ afterwards, and the plot is written."""
+    import json
+
+    run = tmp_path / "run"
+    rc, _, err = _cli(capsys, "train", "--body", "analytic", "--iterations", "1", "--batch-size", "4", "--steps", "20",
+                      "--val-episodes", "4", "--eval-every", "1", "--out", str(run), "--no-progress")
+    assert rc == 0, err
+    rc, out, err = _cli(capsys, "compare", "--steps", "60", "--checkpoint", str(run), "--controlled-steps", "40",
+                        "--json", "--out", str(tmp_path))
+    assert rc == 0, err
+    res = json.loads(out)
+    assert set(res["time_to_fall_s"]) == {"torque", "lean", "roll", "controller"}
+    assert res["cases"]["controller"]["trained_on"] == "analytic" and res["cases"]["controller"]["steps"] == 40
+    for case in ("torque", "lean", "roll", "controller"):
+        assert set(res["time_to_fall_s"][case]) == {"analytic", "mujoco"}
+        assert 0 < res["rms_roll_difference_rad"][case] < 0.5
+        assert 0 <= res["max_path_deviation_m"][case] < 0.5
+    assert res["cases"]["torque"]["torque"] == 0.1 and res["cases"]["roll"]["omega0"] == 0.02
+    assert json.loads((tmp_path / "compare.json").read_text())["cases"] == res["cases"]
+    assert (tmp_path / "compare.png").stat().st_size > 10_000
+
+
+def test_checkpoints_of_another_body_are_refused():
+    """eval --body and compare name the body a checkpoint was trained on."""
+    from mbptt_mjx.cli import CLIError
+    from mbptt_mjx.commands.bicycle import rebuild
+
+    meta = {"experiment": "bicycle", "config": B.BicycleConfig(body="mjx-benchmark").to_json()}
+    with pytest.raises(CLIError, match="trained on the mjx-benchmark body, not on analytic or mjx-randlov"):
+        rebuild(meta, expect_body=B.COMPARE_BODIES)
+    meta = {"experiment": "bicycle", "config": B.BicycleConfig(body="analytic").to_json()}
+    with pytest.raises(CLIError, match="trained on the analytic body, not on mjx-randlov"):
+        rebuild(meta, expect_body="mjx-randlov")

@@ -96,7 +96,12 @@ def open_loop(body: Any, start: phys.BikeState, torque: Any, lean: Any, steps: i
     s0 = body.init(start)
     dtype = body.bike(s0).omega.dtype
     inputs = (jnp.broadcast_to(jnp.asarray(torque, dtype), (steps,)), jnp.broadcast_to(jnp.asarray(lean, dtype), (steps,)))
+    return _open_loop_fn(body)(s0, inputs)
 
+
+@functools.lru_cache(maxsize=16)
+def _open_loop_fn(body: Any):
+    """The jitted open-loop ride of `body` (one compile per body and ride length)."""
     @jax.jit
     def ride(s0, inputs):
         def one(s, tl):
@@ -106,7 +111,7 @@ def open_loop(body: Any, start: phys.BikeState, torque: Any, lean: Any, steps: i
         _, traj = jax.lax.scan(one, s0, inputs)
         return jax.tree_util.tree_map(lambda a, b: jnp.concatenate([a[None], b]), body.bike(s0), traj)
 
-    return ride(s0, inputs)
+    return ride
 
 
 # ---- evaluation ------------------------------------------------------------
