@@ -64,7 +64,7 @@ def organism_table(rel: str) -> str:
 
 
 # first file first: bench_gpu_h100.json also holds MJX rows of the earlier body (velocity servo, 2 substeps)
-THROUGHPUT_FILES = ["bench/bench_cpu.json", "bench/bench_gpu_h100_mjx.json", "bench/bench_gpu_h100.json"]
+THROUGHPUT_FILES = ["bench/bench_cpu.json", "bench/bench_bicycle_mjx_cpu.json", "bench/bench_gpu_h100_mjx.json", "bench/bench_gpu_h100.json"]
 
 
 def throughput_table() -> str:
