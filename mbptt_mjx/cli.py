@@ -24,6 +24,7 @@ GROUPS = {
     "bicycle": "mbptt_mjx.commands.bicycle",
     "maze": "mbptt_mjx.commands.maze",
     "render": "mbptt_mjx.commands.render",
+    "baselines": "mbptt_mjx.commands.baselines",
 }
 
 

@@ -1,7 +1,10 @@
 """The layers keep their import rules, and every class name appears once (DESIGN.md, issue 12).
 
 bodies -> (env) ; tasks -> bodies, env ; learn -> env, policy, checkpoint (no task, no
-experiment) ; maze -> no JAX ; nothing outside commands/ and cli.py imports a command.
+experiment) ; maze -> no JAX ; nothing outside commands/ and cli.py imports a command ;
+gymnasium, stable-baselines3 and torch only inside baselines/ (the package's __init__
+imports baselines.registration, and only when gymnasium is installed) ; baselines.config
+(the CLI's options) imports none of them and no JAX.
 Imports inside functions count too (the static AST is read, not what happens to load).
 """
 
@@ -45,7 +48,10 @@ RULES = {  # layer -> project modules it may import (besides itself)
     "bodies": ("env",),
     "tasks": ("env", "bodies"),
     "learn": ("env", "policy", "checkpoint"),  # a file format, not a task
+    "baselines": ("env", "memory", "maze", "tasks", "bodies", "experiments", "policy", "learn", "checkpoint",
+                  "run_folder"),  # adapters of the envs, scored by our evaluations; never a command
 }
+EXTRAS = ("gymnasium", "stable_baselines3", "torch")  # the optional extra `baselines`
 
 
 @pytest.mark.parametrize("layer", sorted(RULES))
@@ -83,3 +89,26 @@ def test_the_rule_checker_sees_a_violation(tmp_path):
     assert {"mbptt_mjx.tasks.organism", "mbptt_mjx.tasks.bicycle"} <= found
     assert {m for m in found if m in ALL and not inside(m, "bodies", *RULES["bodies"])} == {
         "mbptt_mjx.tasks", "mbptt_mjx.tasks.organism", "mbptt_mjx.tasks.bicycle"}
+
+
+def _extra(mod: str) -> bool:
+    return any(mod == x or mod.startswith(x + ".") for x in EXTRAS)
+
+
+def test_only_the_baselines_import_gymnasium_sb3_or_torch():
+    for name, path in ALL.items():
+        if inside(name, "baselines"):
+            continue
+        used = {m for m in imports(path, name) if _extra(m)}
+        assert not used, (name, sorted(used))
+    # the top-level package reaches them only through the registration module, guarded
+    assert "mbptt_mjx.baselines.registration" in imports(ALL["mbptt_mjx"], "mbptt_mjx")
+    assert {m for m in imports(ALL["mbptt_mjx.baselines.registration"], "mbptt_mjx.baselines.registration")
+            if m.startswith("mbptt_mjx.") or m in ("jax", "torch", "stable_baselines3")} == set()
+
+
+def test_the_baseline_settings_and_the_maze_adapter_load_no_jax_or_torch():
+    for name in ("mbptt_mjx.baselines.config", "mbptt_mjx.baselines.maze_gym"):
+        imp = imports(ALL[name], name)
+        assert not {m for m in imp if m.split(".")[0] in ("jax", "torch", "stable_baselines3")}, name
+    assert not {m for m in imports(ALL["mbptt_mjx.baselines.config"], "mbptt_mjx.baselines.config") if _extra(m)}

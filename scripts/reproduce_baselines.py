@@ -1,0 +1,162 @@
+#!/usr/bin/env python
+"""Model-free baselines (Stable-Baselines3) on our maze and organism, beside BPTT (issue 15).
+
+Runs every baseline of RUNS with `mbptt_mjx.baselines.sb3.run_baseline` (the
+engine of `mbptt baselines run`) and writes one result file per run under
+assets/baselines/ (schema mbptt-baselines/1, written atomically; a run whose
+file exists with the same config is skipped, so an interrupted script
+resumes). For the organism it also trains our BPTT on the same tasks
+(`bptt_<task>.json`: validation return against environment steps and
+wall-clock time, same validation set) and draws both on one plot
+(`organism_<task>.png`: against environment steps and against training time).
+The README's `baselines` table is generated from these files
+(scripts/readme_tables.py).
+
+The budgets are far below the thesis's (it trained the maze agents 100,000
+episodes, up to 50M steps): this script fits a shared 2-core CPU, one thread
+per run. The budgets are in RUNS.
+
+    taskset -c 1 python scripts/reproduce_baselines.py [--only maze|organism] [--dry-run]
+"""
+
+from __future__ import annotations
+
+import argparse
+import dataclasses
+import json
+import sys
+import time
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[1]
+sys.path.insert(0, str(ROOT))
+
+from mbptt_mjx.baselines.config import BaselineConfig  # noqa: E402
+
+OUT = ROOT / "assets" / "baselines"
+MAZE_STEPS, ORGANISM_OFF_POLICY_STEPS, ORGANISM_ON_POLICY_STEPS = 30_000, 30_000, 90_000
+RUNS = (
+    [BaselineConfig(env="maze", algo=a, maze=m, memory=mem, timesteps=MAZE_STEPS, seeds=2, eval_every=5_000)
+     for m in ("small_corridor", "cross") for mem in ("table", "none") for a in ("ppo", "a2c", "dqn")]
+    + [BaselineConfig(env="organism", algo=a, task=t, memory="none" if t == "fixed" else "mgu", seeds=1,
+                      timesteps=ORGANISM_OFF_POLICY_STEPS if a in ("sac", "td3") else ORGANISM_ON_POLICY_STEPS,
+                      eval_every=3_000 if a in ("sac", "td3") else 9_000)
+       for t in ("fixed", "poe") for a in ("sac", "td3", "ppo")]
+)
+BPTT_ITERATIONS = {"fixed": 300, "poe": 1500}  # enough to pass every baseline's final score
+
+
+def result_path(cfg: BaselineConfig) -> Path:
+    return OUT / f"{cfg.label()}.json"
+
+
+def run_baselines(only: str | None, dry: bool) -> None:
+    from mbptt_mjx.baselines.sb3 import run_baseline
+    from mbptt_mjx.checkpoint import atomic_write_json
+
+    for cfg in RUNS:
+        if only and cfg.env != only:
+            continue
+        path = result_path(cfg)
+        if path.exists() and json.loads(path.read_text())["config"]["timesteps"] == cfg.timesteps:
+            print(f"skip {path.name} (done)", file=sys.stderr)
+            continue
+        if dry:
+            print(f"would run {cfg.label()} ({cfg.timesteps:,} steps x {cfg.seeds} seeds)")
+            continue
+        t0 = time.time()
+        r = run_baseline(cfg)
+        r["elapsed_s"] = time.time() - t0
+        atomic_write_json(path, r)
+        print(f"{path.name}: {r['final']['mean']:.2f} ± {r['final']['stderr']:.2f} ({r['elapsed_s']:.0f} s)",
+              file=sys.stderr)
+
+
+def run_bptt(task: str) -> dict:
+    """Our BPTT on `task` (the organism's tuned defaults, fewer iterations, 1 seed), validated
+    every 50 iterations on the same fixed set the baselines are scored on."""
+    import jax
+    import numpy as np
+
+    from mbptt_mjx.experiments.organism import OrganismConfig, default_train_config, make_env
+    from mbptt_mjx.learn.train import make_train
+    from mbptt_mjx.tasks.organism import OrganismTaskConfig
+
+    cfg = OrganismConfig(task=OrganismTaskConfig(task=task), memory="none" if task == "fixed" else "mgu")
+    tc = dataclasses.replace(default_train_config(cfg), iterations=BPTT_ITERATIONS[task], eval_every=50,
+                             rollback=None)
+    train = make_train(make_env(cfg), cfg.actor, tc)
+    ts = train.init([0])
+    val = train.validation_states()
+    steps, values, wall = [0], [float(train.validate(ts.params)[0][0])], [0.0]
+    train_s = 0.0
+    for i in range(tc.iterations // tc.eval_every):
+        t0 = time.perf_counter()
+        ts, _ = train.chunk(ts, tc.eval_every)
+        jax.block_until_ready(ts)
+        train_s += time.perf_counter() - t0  # the first chunk includes its compile
+        steps.append((i + 1) * tc.eval_every * tc.batch_size * train.horizon)
+        values.append(float(np.asarray(train.evaluate(ts.params, val)[0])[0]))
+        wall.append(train_s)
+    from mbptt_mjx.baselines.sb3 import machine
+
+    return {"task": task, "memory": cfg.memory, "iterations": tc.iterations, "batch_size": tc.batch_size,
+            "lr": tc.lr, "curve": {"env_steps": steps, "value": values, "wall_s": wall},
+            "final": values[-1], "machine": machine(),
+            "note": "1 seed, the organism's tuned BPTT defaults (docs/organism.md), no divergence guard; "
+                    "wall_s includes the first chunk's compile"}
+
+
+def plot(task: str) -> None:
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    bptt = json.loads((OUT / f"bptt_{task}.json").read_text())
+    runs = [json.loads(result_path(c).read_text()) for c in RUNS
+            if c.env == "organism" and c.task == task and result_path(c).exists()]
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+    for ax, key, xlabel in ((axes[0], "env_steps", "environment steps"), (axes[1], "wall_s", "training time (s)")):
+        b = bptt["curve"]
+        ax.plot(b[key], b["value"], "k-", lw=2, label="BPTT (ours)")
+        for r in runs:
+            c = r["curve"]
+            x = c["env_steps"] if key == "env_steps" else c["wall_s"][0]
+            ax.plot(x, c["mean"], label=r["config"]["algo"].upper())
+        ax.set_xscale("symlog", linthresh=1e4 if key == "env_steps" else 1.0)
+        ax.set_xlabel(xlabel)
+        ax.set_ylabel("validation return (10,000 fixed episodes)")
+        ax.grid(alpha=0.3)
+    axes[0].legend()
+    title = "fixed food, no memory (fig. 4.3)" if task == "fixed" else "POE, MGU memory (fig. 5.4)"
+    fig.suptitle(f"{title}: model-free baselines (SB3) vs BPTT, 2-core CPU, one thread")
+    fig.tight_layout()
+    fig.savefig(OUT / f"organism_{task}.png", dpi=90)
+    plt.close(fig)
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--only", choices=["maze", "organism"], help="run only this env's baselines")
+    p.add_argument("--dry-run", action="store_true", help="list what would run")
+    p.add_argument("--plots-only", action="store_true", help="redraw the organism plots from the files")
+    args = p.parse_args(argv)
+    OUT.mkdir(parents=True, exist_ok=True)
+    if not args.plots_only:
+        run_baselines(args.only, args.dry_run)
+    if args.dry_run or args.only == "maze":
+        return 0
+    from mbptt_mjx.checkpoint import atomic_write_json
+
+    for task in ("fixed", "poe"):
+        path = OUT / f"bptt_{task}.json"
+        if not path.exists() and not args.plots_only:
+            atomic_write_json(path, run_bptt(task))
+        if path.exists():
+            plot(task)
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,209 @@
+"""The gymnasium adapters (mbptt/Maze-v0, mbptt/Organism-v0): checkers, step-for-step agreement
+with the envs they wrap, seeding, bad kwargs, and a core that imports no gymnasium (issue 15).
+
+Needs gymnasium only (the test extra has it); the SB3 checker test skips without stable-baselines3.
+"""
+
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+gym = pytest.importorskip("gymnasium")
+
+import mbptt_mjx  # noqa: E402,F401 - registers the ids
+from gymnasium.utils.env_checker import check_env  # noqa: E402
+
+from mbptt_mjx.maze.env import MazeEnv  # noqa: E402
+from mbptt_mjx.maze.mazes import MAZES  # noqa: E402
+
+
+def maze(**kw):
+    return gym.make("mbptt/Maze-v0", **kw).unwrapped
+
+
+def organism(**kw):
+    return gym.make("mbptt/Organism-v0", **kw).unwrapped
+
+
+# ---- maze ------------------------------------------------------------------------------
+@pytest.mark.parametrize("memory", [True, False])
+def test_maze_passes_gymnasiums_checker_and_has_the_thesis_observation(memory):
+    for name, m in MAZES.items():
+        env = maze(maze=name, memory=memory)
+        assert env.observation_space.shape == (m.height + m.width + 8 * memory,)
+        assert env.action_space.n == 4
+    check_env(env, skip_render_check=True)
+
+
+def decode(env, obs):
+    H, W = env.maze.height, env.maze.width
+    assert obs[:H].sum() == 1 and obs[H:H + W].sum() == 1
+    y, x = int(np.argmax(obs[:H])), int(np.argmax(obs[H:H + W]))
+    bits = obs[H + W:].reshape(-1, 2)
+    assert np.all(bits.sum(axis=1) == 1)  # each bit one-hot
+    return (y, x), bits[:, 1].astype(np.uint8)
+
+
+def test_maze_steps_match_the_maze_env_for_the_same_actions_with_the_exit_rotating():
+    """Random actions over several episodes (two truncated at 500 steps): the same cells,
+    memory bits, rewards, ends and exits as mbptt_mjx.maze.env.MazeEnv."""
+    env, ref = maze(maze="cross", memory=True), MazeEnv(MAZES["cross"])
+    rng = np.random.default_rng(0)
+    obs, info = env.reset(seed=0)
+    ref.reset()
+    exits, lengths = [], []
+    for episode in range(6):
+        exits.append(info["exit"])
+        assert info["exit"] == ref.exit == MAZES["cross"].exits[episode % 4]
+        for t in range(1, 501):
+            a = int(rng.integers(4)) if episode != 2 else 0  # episode 2 bumps north forever: truncated
+            obs, r, term, trunc, info = env.step(a)
+            pos, r_ref, done, bumped = ref.step(a)
+            cell, bits = decode(env, obs)
+            assert cell == pos and np.array_equal(bits, ref.C[pos]) and r == r_ref == -1.0
+            assert info["bumped"] == bumped and (term or trunc) == done and term == (pos == ref.exit)
+            if done:
+                break
+        lengths.append(t)
+        assert trunc == (t == 500 and not term)
+        obs, info = env.reset()
+        ref.reset()
+    assert lengths[2] == 500 and len(set(exits[:4])) == 4
+
+
+def test_maze_without_memory_sees_position_only_and_a_seed_restarts_the_rotation():
+    env = maze(maze="t_shaped", memory=False)
+    o1, i1 = env.reset(seed=5)
+    env.reset()
+    o3, i3 = env.reset(seed=5)
+    assert np.array_equal(o1, o3) and i1["exit"] == i3["exit"] == MAZES["t_shaped"].exits[0]
+    assert o1.shape == (14,) and o1.sum() == 2
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    ({"maze": "spiral"}, r"unknown maze 'spiral'; choose one of small_corridor, .*complex_looped"),
+    ({"memory": "yes"}, r"memory must be True or False, got 'yes'"),
+])
+def test_maze_bad_kwargs_name_the_value_and_the_allowed_ones(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        maze(**kwargs)
+
+
+# ---- organism --------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def poe_mgu():
+    return organism(task="poe", memory="mgu")
+
+
+def test_organism_sizes_follow_task_and_cell():
+    from mbptt_mjx.memory import CELLS
+
+    for cell, k in (("none", 0), ("identity", 1), ("mgu", 2), ("gru", 3), ("caru", 3), ("lstm", 4)):
+        env = organism(task="poe", memory=cell, memory_nodes=5)
+        m = 5 if k else 0
+        assert env.observation_space.shape == (1 + m,) and env.action_space.shape == (2 + k * m,)
+    assert set(CELLS) == {"none", "identity", "mgu", "gru", "caru", "lstm"}
+    fixed = organism(task="fixed", memory="none")
+    assert fixed.observation_space.shape == (2,) and fixed.action_space.shape == (2,)
+
+
+def test_organism_passes_gymnasiums_checker(poe_mgu):
+    check_env(poe_mgu, skip_render_check=True)
+    check_env(organism(task="fixed", memory="none"), skip_render_check=True)
+
+
+def test_organism_steps_match_the_jax_env_for_the_same_actions(poe_mgu):
+    """The very JAX env BPTT trains on (task + body + MGU), stepped op by op from the
+    same key with the scaled actions: same observations and rewards, 30 steps, then truncated."""
+    import jax
+    import jax.numpy as jnp
+
+    from mbptt_mjx.experiments.organism import make_env
+
+    env = poe_mgu
+    ref = make_env(env.config)
+    obs, _ = env.reset(seed=7)
+    key = jax.random.split(jax.random.key(7))[1]  # the env splits its key at every reset
+    state = ref.reset(key)
+    np.testing.assert_allclose(obs, np.asarray(state.obs), rtol=1e-6, atol=1e-6)
+    rng = np.random.default_rng(1)
+    total = 0.0
+    for t in range(30):
+        a = rng.uniform(-1.5, 1.5, env.action_space.shape).astype(np.float32)  # beyond the box: clipped
+        obs, r, term, trunc, info = env.step(a)
+        state = ref.step(state, 5.0 * jnp.clip(jnp.asarray(a), -1, 1))
+        np.testing.assert_allclose(obs, np.asarray(state.obs), rtol=1e-5, atol=1e-6)
+        assert r == pytest.approx(float(state.reward), abs=1e-6) and not term and trunc == (t == 29)
+        total += r
+    assert info["t"] == 30 and np.isfinite(total)
+
+
+def test_organism_seeding_fixes_the_episodes(poe_mgu):
+    a = poe_mgu.action_space.sample()
+    runs = []
+    for seed in (3, 3, 4):
+        obs0, _ = poe_mgu.reset(seed=seed)
+        obs1, _ = poe_mgu.reset()  # the second episode of that seed
+        runs.append((obs0, obs1, poe_mgu.step(a)[1]))
+    assert all(np.array_equal(x, y) for x, y in zip(runs[0][:2], runs[1][:2])) and runs[0][2] == runs[1][2]
+    assert not np.array_equal(runs[0][0], runs[2][0])
+
+
+def test_organism_validation_is_the_trainers_fixed_set_and_rollout(poe_mgu):
+    """validation_returns of a frozen actor equals the project's rollout core on
+    make_train's fixed validation set (seed 20231), episode by episode."""
+    import jax
+    import jax.numpy as jnp
+
+    from mbptt_mjx.learn.config import TrainConfig
+    from mbptt_mjx.learn.rollout import episode_return, rollout
+    from mbptt_mjx.learn.train import make_train
+    from mbptt_mjx.policy import apply_actor
+
+    env, cfg, n = poe_mgu, poe_mgu.config, 64
+    train = make_train(env.jax_env, cfg.actor, TrainConfig(val_episodes=n, batch_size=8))
+    params = jax.tree_util.tree_map(lambda x: x[0], train.init([0]).params)
+    act = lambda o: np.asarray(apply_actor(cfg.actor, params, jnp.asarray(o))) / env.action_scale  # noqa: E731
+    ours = env.validation_returns(act, TrainConfig().val_seed, n)
+
+    def one(s):  # the same actor as the gymnasium env sees it: clipped to the box, scaled back
+        policy = lambda p, o: env.to_jax_action(apply_actor(cfg.actor, p, o) / env.action_scale)  # noqa: E731
+        return episode_return(rollout(env.jax_env, policy, params, s, env.horizon)[1])
+
+    theirs = jax.vmap(one)(train.validation_states())
+    np.testing.assert_allclose(ours, np.asarray(theirs), rtol=1e-5, atol=1e-5)
+    assert 5 < ours.mean() < 30
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    ({"body": "rigid"}, r"unknown body 'rigid'; choose one of analytic, mjx"),
+    ({"task": "maze"}, r"unknown task 'maze'; choose one of fixed, poe"),
+    ({"memory": "rnn"}, r"unknown memory 'rnn'; choose one of none, identity, mgu, gru, lstm, caru"),
+    ({"memory_nodes": 0}, r"memory_nodes must be a positive integer, got 0"),
+    ({"action_scale": -1.0}, r"action_scale must be a positive number, got -1.0"),
+])
+def test_organism_bad_kwargs_name_the_value_and_the_allowed_ones(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        organism(**kwargs)
+
+
+def test_sb3_checker_accepts_both_envs(poe_mgu):
+    sb3_checker = pytest.importorskip("stable_baselines3.common.env_checker")
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")  # the organism's unbounded observation box is a warning, not an error
+        sb3_checker.check_env(maze(maze="cross", memory=True))
+        sb3_checker.check_env(poe_mgu)
+
+
+def test_the_core_imports_no_gymnasium_when_it_is_absent():
+    """With gymnasium blocked, `import mbptt_mjx` and the maze still work and register nothing."""
+    code = ("import sys; sys.modules['gymnasium'] = None\n"
+            "import mbptt_mjx, mbptt_mjx.maze, mbptt_mjx.baselines.config\n"
+            "assert sys.modules['gymnasium'] is None and 'mbptt_mjx.baselines.registration' not in sys.modules\n"
+            "assert not any(m in sys.modules for m in ('torch', 'stable_baselines3', 'jax'))\n")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr

@@ -1,0 +1,113 @@
+"""`mbptt baselines run` and mbptt_mjx.baselines.sb3 on tiny budgets (issue 15): every agent trains,
+is scored by our evaluations, and gives finite numbers in the result schema; bad names and
+budgets fail with a clear message (those run without the extra).
+
+The training tests skip when stable-baselines3 or torch is missing (the test extra has
+gymnasium only: docs/testing.md).
+"""
+
+import json
+import math
+
+import pytest
+
+from mbptt_mjx.baselines.config import ALGOS, CELL_NAMES, BaselineConfig
+from mbptt_mjx.cli import main
+
+
+def test_the_config_knows_the_memory_cells():
+    from mbptt_mjx.memory import CELLS
+
+    assert CELL_NAMES == tuple(CELLS)
+
+
+@pytest.mark.parametrize("argv, match", [
+    (["--env", "maze", "--algo", "sac"], "algorithm 'sac' does not run on the maze (its actions are discrete); "
+                                         "choose one of ppo, a2c, dqn"),
+    (["--env", "organism", "--algo", "dqn"], "algorithm 'dqn' does not run on the organism"),
+    (["--env", "maze", "--algo", "ppo", "--memory", "mgu"], "unknown memory 'mgu' for the maze; choose one of "
+                                                            "table, none"),
+    (["--env", "organism", "--algo", "sac", "--memory", "table"], "unknown memory 'table' for the organism"),
+])
+def test_bad_combinations_fail_with_one_clear_line(argv, match, capsys):
+    assert main(["baselines", "run", *argv]) == 2
+    err = capsys.readouterr().err
+    assert match in err and err.count("\n") == 1
+
+
+@pytest.mark.parametrize("argv, match", [
+    (["--env", "bicycle", "--algo", "ppo"], "invalid choice: 'bicycle'"),
+    (["--env", "maze", "--algo", "trpo"], "invalid choice: 'trpo'"),
+    (["--env", "maze", "--algo", "ppo", "--timesteps", "0"], "--timesteps: expected a positive integer, got 0"),
+    (["--env", "maze", "--algo", "ppo", "--timesteps", "1e5"], "--timesteps: expected a positive integer, got '1e5'"),
+    (["--env", "maze", "--algo", "ppo", "--seeds", "-1"], "--seeds: expected a positive integer, got -1"),
+])
+def test_bad_names_and_budgets_are_refused_by_the_parser(argv, match, capsys):
+    with pytest.raises(SystemExit) as e:
+        main(["baselines", "run", *argv])
+    assert e.value.code == 2 and match in capsys.readouterr().err
+
+
+def test_config_errors_name_the_value():
+    with pytest.raises(ValueError, match="timesteps must be a positive integer, got 0"):
+        BaselineConfig(timesteps=0)
+    with pytest.raises(ValueError, match="unknown env 'cartpole'; choose one of maze, organism"):
+        BaselineConfig(env="cartpole")
+
+
+# ---- training (needs the extra) -----------------------------------------------------------
+def check_schema(r: dict, cfg: BaselineConfig) -> None:
+    assert r["schema"] == "mbptt-baselines/1" and r["label"] == cfg.label()
+    f, c = r["final"], r["curve"]
+    assert len(f["per_seed"]) == cfg.seeds and all(math.isfinite(v) for v in f["per_seed"])
+    assert math.isfinite(f["mean"]) and math.isfinite(f["stderr"]) and f["stderr"] >= 0
+    n = len(c["env_steps"])
+    assert n >= 2 and c["env_steps"][0] == 0 and c["env_steps"][-1] >= cfg.timesteps
+    assert c["env_steps"] == sorted(c["env_steps"]) and len(c["mean"]) == n
+    assert len(c["per_seed"]) == len(c["wall_s"]) == cfg.seeds
+    assert all(len(w) == n and w == sorted(w) for w in c["wall_s"]) and c["mean"][-1] == pytest.approx(f["mean"])
+    assert len(r["train_time_s"]) == cfg.seeds and r["versions"]["stable_baselines3"]
+    json.dumps(r, allow_nan=False)
+
+
+@pytest.fixture(scope="module")
+def sb3():
+    pytest.importorskip("torch")
+    return pytest.importorskip("stable_baselines3")
+
+
+@pytest.mark.parametrize("algo", ALGOS["maze"])
+def test_maze_agents_train_and_are_scored_by_the_tour(sb3, algo):
+    from mbptt_mjx.baselines.sb3 import run_baseline
+    from mbptt_mjx.maze.tour import optimal_tour
+    from mbptt_mjx.maze.mazes import MAZES
+
+    cfg = BaselineConfig(env="maze", algo=algo, maze="small_corridor", timesteps=300, seeds=2, eval_every=150)
+    r = run_baseline(cfg, progress=False)
+    check_schema(r, cfg)
+    assert r["metric"]["never"] == 1000 and r["hyperparameters"]["net_arch"] == [64, 64]
+    for total, detail in zip(r["final"]["per_seed"], r["final"]["details"]):
+        assert optimal_tour(MAZES["small_corridor"]) <= total <= 1000 and sum(detail["steps_per_exit"]) == total
+
+
+@pytest.mark.parametrize("algo", ALGOS["organism"])
+def test_organism_agents_train_and_are_scored_on_the_validation_set(sb3, algo):
+    from mbptt_mjx.baselines.sb3 import run_baseline
+
+    cfg = BaselineConfig(env="organism", algo=algo, task="poe", memory="mgu", memory_nodes=4, timesteps=120,
+                         update_every=60, eval_every=60, val_episodes=100)
+    r = run_baseline(cfg, progress=False)
+    check_schema(r, cfg)
+    assert -30 < r["final"]["mean"] < 30 and r["hyperparameters"]["net_arch"] == [20]
+
+
+def test_cli_writes_the_result_file_and_prints_the_same_json(sb3, tmp_path, capsys):
+    out = tmp_path / "res"
+    rc = main(["baselines", "run", "--env", "maze", "--algo", "dqn", "--maze", "small_corridor", "--memory", "none",
+               "--timesteps", "200", "--seeds", "1", "--out", str(out), "--json", "--no-progress"])
+    assert rc == 0
+    printed = json.loads(capsys.readouterr().out)
+    written = json.loads((out / "maze-small_corridor-none-dqn.json").read_text())
+    assert printed == written and written["config"]["memory"] == "none"
+    check_schema(written, BaselineConfig(env="maze", algo="dqn", maze="small_corridor", memory="none",
+                                         timesteps=200))
