@@ -169,6 +169,79 @@ def render_table() -> str:
     return "\n".join(lines)
 
 
+def _baselines(env: str) -> list[dict]:
+    return [json.loads(p.read_text()) for p in sorted((ASSETS / "baselines").glob(f"{env}-*.json"))]
+
+
+def baselines_maze_table() -> str:
+    """Table 3.2's PPO/A2C/DQN rows rerun (scripts/reproduce_baselines.py, assets/baselines/maze-*.json)."""
+    sys.path.insert(0, str(ROOT))
+    from mbptt_mjx.maze import MAZES, optimal_tour
+    from mbptt_mjx.maze.table import THESIS, THESIS_RL
+
+    runs = {(r["config"]["maze"], r["config"]["memory"], r["config"]["algo"]): r for r in _baselines("maze")}
+    algos = ("ppo", "a2c", "dqn")
+    lines = ["| maze | memory | optimal tour | tabular Q, same observation (ours) | " + " | ".join(f"{a.upper()} (ours / thesis)"
+                                                                     for a in algos) + " |",
+             "|---|---|---|---|" + "---|" * len(algos)]
+    tabular = _load("bench/maze_cpu.json")["maze"]["results"]
+    budgets = set()
+    for name in MAZES:
+        for mem in ("table", "none"):
+            if not any((name, mem, a) in runs for a in algos):
+                continue
+            cells = []
+            for a in algos:
+                r, th = runs.get((name, mem, a)), THESIS_RL[name][(a, mem)]
+                if r is None:
+                    cells.append(f"— / {th[0]:g}")
+                    continue
+                budgets.add((r["config"]["timesteps"], r["config"]["seeds"]))
+                cells.append(f"{r['final']['mean']:.1f} ± {r['final']['stderr']:.1f} / {th[0]:g}")
+            q = tabular[name]["q-memory" if mem == "table" else "q"]
+            lines.append(f"| {name.replace('_', ' ')} | {'C[y,x,:] observed' if mem == 'table' else 'none'} | "
+                         f"{optimal_tour(MAZES[name])} | {q['mean']:.1f} | " + " | ".join(cells) + " |")
+    budget = ", ".join(f"{t:,} environment steps x {k} seeds" for t, k in sorted(budgets))
+    lines += ["", f"Accumulated steps to reach every exit with the frozen deterministic policy (500 per exit not "
+                  f"reached); mean ± s.e. over seeds. Ours: {budget} per agent (the thesis: 10 trials x 100,000 "
+                  f"episodes, up to 50M steps); tabular Q: memory Q-learning with the memory, plain Q-learning without (the table above)."]
+    return "\n".join(lines)
+
+
+def _first_reaching(curve: dict, value: float, key: str):
+    for x, v in zip(curve[key], curve["value"]):
+        if v >= value:
+            return x
+    return None
+
+
+def baselines_organism_table() -> str:
+    """The organism's baselines beside BPTT on the same validation set (assets/baselines/organism-*.json)."""
+    lines = ["| task | agent | env steps | training time | validation return | BPTT: steps to match it | "
+             "BPTT: time to match it | BPTT at its end (steps, time) |", "|---|---|---|---|---|---|---|---|"]
+    for task, title in (("fixed", "fixed food, no memory"), ("poe", "POE, MGU")):
+        bpath = ASSETS / "baselines" / f"bptt_{task}.json"
+        b = json.loads(bpath.read_text()) if bpath.exists() else None
+        for r in (r for r in _baselines("organism") if r["config"]["task"] == task):
+            f, c = r["final"], r["curve"]
+            se = f["details"][0]["stderr_over_episodes"] if f["stderr"] == 0 else f["stderr"]
+            row = (f"| {title} | {r['config']['algo'].upper()} | {c['env_steps'][-1]:,} | "
+                   f"{r['train_time_s'][0]:.0f} s | {f['mean']:.2f} ± {se:.2f} |")
+            if b is None:
+                lines.append(row + " — | — | — |")
+                continue
+            steps, secs = (_first_reaching(b["curve"], f["mean"], k) for k in ("env_steps", "wall_s"))
+            bc = b["curve"]
+            lines.append(row + f" {'not reached' if steps is None else f'{steps:,}'} | "
+                         f"{'—' if secs is None else f'{secs:.1f} s'} | {b['final']:.2f} "
+                         f"({bc['env_steps'][-1]:,}, {bc['wall_s'][-1]:.0f} s) |")
+    lines += ["", "Mean return of the deterministic policy on the trainer's fixed validation set (10,000 episodes, "
+                  "seed 20231), ± its s.e. over episodes (1 seed per agent). BPTT: our trainer's tuned defaults, "
+                  "1 seed, validated every 10 updates (its time includes compiling). Same 2-core CPU, one thread; "
+                  "the thesis's budgets were far larger (`assets/baselines/`, docs/baselines.md)."]
+    return "\n".join(lines)
+
+
 TABLES = {
     "organism": lambda: organism_table("organism/table.json"),
     "organism_mjx": lambda: organism_table("organism_mjx/table.json"),
@@ -178,6 +251,8 @@ TABLES = {
     "bicycle": bicycle_table,
     "whipple": whipple_table,
     "render": render_table,
+    "baselines_maze": baselines_maze_table,
+    "baselines_organism": baselines_organism_table,
 }
 BLOCK = re.compile(r"(<!-- generated: (\w+) -->\n)(.*?)(<!-- end: \2 -->)", re.S)
 

@@ -44,6 +44,7 @@ RUNS = (
        for t in ("fixed", "poe") for a in ("sac", "td3", "ppo")]
 )
 BPTT_ITERATIONS = {"fixed": 300, "poe": 1500}  # enough to pass every baseline's final score
+BPTT_EVAL_EVERY = 10  # iterations between validations (fixed: 30,000 environment steps; poe: 90,000)
 
 
 def result_path(cfg: BaselineConfig) -> Path:
@@ -83,8 +84,8 @@ def run_bptt(task: str) -> dict:
     from mbptt_mjx.tasks.organism import OrganismTaskConfig
 
     cfg = OrganismConfig(task=OrganismTaskConfig(task=task), memory="none" if task == "fixed" else "mgu")
-    tc = dataclasses.replace(default_train_config(cfg), iterations=BPTT_ITERATIONS[task], eval_every=50,
-                             rollback=None)
+    tc = dataclasses.replace(default_train_config(cfg), iterations=BPTT_ITERATIONS[task],
+                             eval_every=BPTT_EVAL_EVERY, rollback=None)
     train = make_train(make_env(cfg), cfg.actor, tc)
     ts = train.init([0])
     val = train.validation_states()
@@ -100,7 +101,8 @@ def run_bptt(task: str) -> dict:
         wall.append(train_s)
     from mbptt_mjx.baselines.sb3 import machine
 
-    return {"task": task, "memory": cfg.memory, "iterations": tc.iterations, "batch_size": tc.batch_size,
+    return {"task": task, "memory": cfg.memory, "iterations": tc.iterations, "eval_every": tc.eval_every,
+            "batch_size": tc.batch_size,
             "lr": tc.lr, "curve": {"env_steps": steps, "value": values, "wall_s": wall},
             "final": values[-1], "machine": machine(),
             "note": "1 seed, the organism's tuned BPTT defaults (docs/organism.md), no divergence guard; "
@@ -151,7 +153,8 @@ def main(argv: list[str] | None = None) -> int:
 
     for task in ("fixed", "poe"):
         path = OUT / f"bptt_{task}.json"
-        if not path.exists() and not args.plots_only:
+        stale = not path.exists() or json.loads(path.read_text()).get("eval_every") != BPTT_EVAL_EVERY
+        if stale and not args.plots_only:
             atomic_write_json(path, run_bptt(task))
         if path.exists():
             plot(task)

@@ -43,6 +43,26 @@ THESIS: dict[str, dict[str, object]] = {
 }
 WALL_ITERATIONS = 20_000
 
+# Table 3.2's model-free rows (Stable-Baselines defaults, 10 trials, 100k episodes): (mean, stderr)
+# per maze, per (algorithm, memory): memory "table" = the bits C[y, x, :] observed, "none" = position only.
+THESIS_RL: dict[str, dict[tuple[str, str], tuple[float, float]]] = {
+    "small_corridor": {("ppo", "table"): (77.22, 34.61), ("ppo", "none"): (600.8, 124.47),
+                       ("a2c", "table"): (361.33, 72.94), ("a2c", "none"): (800.4, 81.48),
+                       ("dqn", "table"): (445.88, 55.11), ("dqn", "none"): (47.2, 10.83)},
+    "long_corridor": {("ppo", "table"): (215.0, 67.33), ("ppo", "none"): (1000.0, 0.0),
+                      ("a2c", "table"): (786.44, 84.44), ("a2c", "none"): (1000.0, 0.0),
+                      ("dqn", "table"): (1000.0, 0.0), ("dqn", "none"): (948.4, 35.07)},
+    "t_shaped": {("ppo", "table"): (47.66, 8.51), ("ppo", "none"): (1000.0, 0.0),
+                 ("a2c", "table"): (230.22, 105.02), ("a2c", "none"): (1000.0, 0.0),
+                 ("dqn", "table"): (1000.0, 0.0), ("dqn", "none"): (738.4, 93.82)},
+    "cross": {("ppo", "table"): (652.22, 162.91), ("ppo", "none"): (1352.6, 149.4),
+              ("a2c", "table"): (1452.77, 49.97), ("a2c", "none"): (1452.2, 156.6),
+              ("dqn", "table"): (1557.44, 55.32), ("dqn", "none"): (887.0, 75.32)},
+    "complex_looped": {("ppo", "table"): (2000.0, 0.0), ("ppo", "none"): (2000.0, 0.0),
+                       ("a2c", "table"): (1950.55, 49.44), ("a2c", "none"): (2000.0, 0.0),
+                       ("dqn", "table"): (2000.0, 0.0), ("dqn", "none"): (1667.9, 77.10)},
+}
+
 
 def _seed(*parts: int) -> int:
     return int(np.random.SeedSequence([int(p) for p in parts]).generate_state(1)[0])
