@@ -215,6 +215,10 @@ def _first_reaching(curve: dict, value: float, key: str):
     return None
 
 
+def bc_first(b: dict) -> float:
+    return b["curve"]["value"][0]
+
+
 def baselines_organism_table() -> str:
     """The organism's baselines beside BPTT on the same validation set (assets/baselines/organism-*.json)."""
     lines = ["| task | agent | env steps | training time | validation return | BPTT: steps to match it | "
@@ -232,8 +236,11 @@ def baselines_organism_table() -> str:
                 continue
             steps, secs = (_first_reaching(b["curve"], f["mean"], k) for k in ("env_steps", "wall_s"))
             bc = b["curve"]
-            lines.append(row + f" {'not reached' if steps is None else f'{steps:,}'} | "
-                         f"{'—' if secs is None else f'{secs:.1f} s'} | {b['final']:.2f} "
+            if steps == 0:  # BPTT's untrained actor already scores higher
+                reach = (f"0 (its untrained actor: {bc_first(b):.2f})", "0 s")
+            else:
+                reach = ("not reached" if steps is None else f"{steps:,}", "—" if secs is None else f"{secs:.1f} s")
+            lines.append(row + f" {reach[0]} | {reach[1]} | {b['final']:.2f} "
                          f"({bc['env_steps'][-1]:,}, {bc['wall_s'][-1]:.0f} s) |")
     lines += ["", "Mean return of the deterministic policy on the trainer's fixed validation set (10,000 episodes, "
                   "seed 20231), ± its s.e. over episodes (1 seed per agent). BPTT: our trainer's tuned defaults, "

@@ -122,6 +122,9 @@ def plot(task: str) -> None:
     for ax, key, xlabel in ((axes[0], "env_steps", "environment steps"), (axes[1], "wall_s", "training time (s)")):
         b = bptt["curve"]
         ax.plot(b[key], b["value"], "k-", lw=2, label="BPTT (ours)")
+        ax.axhline(25.21, color="grey", ls="--", lw=1, label="omniscient bound 25.21")
+        if task == "poe":
+            ax.axhline(10.73, color="grey", ls=":", lw=1, label="standing still 10.73")
         for r in runs:
             c = r["curve"]
             x = c["env_steps"] if key == "env_steps" else c["wall_s"][0]

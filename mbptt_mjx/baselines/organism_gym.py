@@ -68,6 +68,7 @@ class OrganismGymEnv(gym.Env):
         self._step = jax.jit(self._step_and_read)
         self._key = None
         self._state = None
+        self._batched = None
 
     def to_jax_action(self, action: jax.Array) -> jax.Array:
         """The JAX env's action for the gymnasium action `action` (clipped to the box, scaled)."""
@@ -101,9 +102,11 @@ class OrganismGymEnv(gym.Env):
         """(episodes,) returns of the frozen batched policy `act` ((N, obs) -> (N, action) in
         [-1, 1]) on the fixed set the BPTT trainer validates on: ``vmap(env.reset)`` of
         ``split(key(seed), episodes)`` (learn.train.make_train's fixed_set), horizon steps."""
-        env = self.jax_env
-        reset = jax.jit(jax.vmap(env.reset))
-        step = jax.jit(jax.vmap(lambda s, a: env.step(s, self.to_jax_action(a))))
+        if self._batched is None:  # compiled once per env (per batch size), not per evaluation
+            env = self.jax_env
+            self._batched = (jax.jit(jax.vmap(env.reset)),
+                             jax.jit(jax.vmap(lambda s, a: env.step(s, self.to_jax_action(a)))))
+        reset, step = self._batched
         states = reset(jax.random.split(jax.random.key(seed), episodes))
         total = np.zeros(episodes)
         for _ in range(self.horizon):
