@@ -125,6 +125,23 @@ def test_a_fallen_bicycle_lies_still_and_its_gradient_is_finite(ride_loss, body6
     np.testing.assert_array_equal(np.asarray(n.qpos), np.asarray(s.qpos))
 
 
+def test_finite_cotangent_cuts_a_non_finite_backward_pass_and_passes_a_finite_one():
+    """The guard on a control step's inputs: identity forward; backward it passes a finite cotangent
+    unchanged and zeroes the whole of one that is not (here d sqrt(x)/dx at 0 = inf)."""
+    from mbptt_mjx.bodies.bicycle_mjx import finite_cotangent
+
+    def f(x, y):
+        a, b = finite_cotangent((x, y))
+        return jnp.sqrt(a) + 3.0 * b
+
+    assert float(f(4.0, 1.0)) == 5.0
+    gx, gy = jax.grad(f, argnums=(0, 1))(4.0, 1.0)
+    assert (float(gx), float(gy)) == (0.25, 3.0)
+    gx, gy = jax.grad(f, argnums=(0, 1))(0.0, 1.0)  # inf for x: the whole cotangent is cut, y's too
+    assert (float(gx), float(gy)) == (0.0, 0.0)
+    assert not np.isfinite(float(jax.grad(lambda x: jnp.sqrt(x))(0.0)))  # what it guards against
+
+
 def test_task_runs_on_the_mjx_body_with_and_without_memory():
     """The bicycle task and with_memory take the MJX body unchanged: the same observation, reward and
     body state after a step, whether a memory cell wraps the env or not."""

@@ -105,6 +105,30 @@ def _contact_point(centre, axle, radius):
     return centre + radius * in_plane / jnp.sqrt(jnp.sum(in_plane ** 2) + 1e-12)
 
 
+@jax.custom_vjp
+def finite_cotangent(x):
+    """Identity whose backward pass zeroes its cotangent wholesale when any part of it is not finite.
+
+    The backward pass through a bicycle that is falling hard (tyres skidding and lifting, the steering
+    hitting its stops) can produce inf/NaN in MJX's contact derivatives, in float32 and float64 alike,
+    while the forward ride is finite. Applied to a control step's inputs, it cuts such a ride's gradient
+    at that step (as truncated BPTT would) instead of letting one NaN poison the whole batch's update."""
+    return x
+
+
+def _fc_fwd(x):
+    return x, None
+
+
+def _fc_bwd(_, g):
+    leaves = jax.tree_util.tree_leaves(g)
+    ok = jnp.all(jnp.stack([jnp.all(jnp.isfinite(t)) for t in leaves]))
+    return (jax.tree_util.tree_map(lambda t: jnp.where(ok, t, jnp.zeros_like(t)), g),)
+
+
+finite_cotangent.defvjp(_fc_fwd, _fc_bwd)
+
+
 class MJXBicycleBody:
     """The MJCF bicycle on MJX as a bicycle-task body (module docstring).
 
@@ -233,17 +257,21 @@ class MJXBicycleBody:
     def step(self, s: MJXBikeState, torque, lean) -> MJXBikeState:
         """One control step. A bicycle rolled past FALLEN_LIMIT lies still: it is not integrated any more,
         and the physics is fed the settled upright ride instead, so that no gradient passes through a
-        bicycle lying on its side (whose contacts give non-finite derivatives)."""
+        bicycle lying on its side (whose contacts give non-finite derivatives). The step's inputs pass
+        through :func:`finite_cotangent`: a ride whose backward pass turns non-finite is cut there."""
+        s, torque, lean = finite_cotangent((s, jnp.asarray(torque, s.qpos.dtype), jnp.asarray(lean, s.qpos.dtype)))
         omega0, omega_dot0 = self._roll(s.qpos, s.qvel)
-        torque = jnp.asarray(torque, s.qpos.dtype)
-        lean = jnp.asarray(lean, s.qpos.dtype)
         fallen = jnp.abs(omega0) > FALLEN_LIMIT
+        # every input of the physics is masked with a select, so that nothing of its backward pass at the
+        # substitute state (not even 0 * inf) reaches the fallen ride's state or actions
+        zero = jnp.zeros_like(torque)
         safe = jax.tree_util.tree_map(lambda a, b: jnp.where(fallen, b, a), s,
-                                      s._replace(qpos=self._qpos0, qvel=self._qvel0, warmstart=self._warm0))
+                                      s._replace(qpos=self._qpos0, qvel=self._qvel0, warmstart=self._warm0, lean=zero))
+        torque_in, lean_in = jnp.where(fallen, zero, torque), jnp.where(fallen, zero, lean)
         n = self.substeps
 
         def sub(state, k):
-            return self.physics_step(state, torque, s.lean + (lean - s.lean) * ((k + 1) / n)), None
+            return self.physics_step(state, torque_in, safe.lean + (lean_in - safe.lean) * ((k + 1) / n)), None
 
         new, _ = jax.lax.scan(sub, safe, jnp.arange(n, dtype=s.qpos.dtype))
         _, omega_dot1 = self._roll(new.qpos, new.qvel)
