@@ -162,8 +162,6 @@ def cmd_simulate(args: argparse.Namespace) -> int:
         traj = open_loop(body, s0, args.torque, args.lean, args.steps)
     except ValueError as e:
         raise CLIError(str(e)) from None
-    if not np.all(np.isfinite(np.asarray(traj.omega))):
-        raise CLIError(f"the {args.body} simulation diverged (non-finite state); try a smaller torque or lean")
     names = {"omega": "omega", "omega_dot": "omega_dot", "theta": "theta", "theta_dot": "theta_dot",
              "x_f": "xf", "y_f": "yf", "x_b": "xb", "y_b": "yb", "psi": "psi"}
     out = {k: np.asarray(getattr(traj, f)).tolist() for k, f in names.items()}
