@@ -14,15 +14,16 @@ Physics (docs/bicycle_mjx.md says how each choice was measured):
   started from the previous step's accelerations (``qacc_warmstart`` is part
   of the carried state). MJX's solver loop is reverse-differentiable only
   with one iteration; from settled rolling one Newton iteration is the
-  converged solve (it matched CPU MuJoCo at 100 iterations to 1e-14 over
-  300 steps in float64: ``tests/test_bicycle_mjx.py``);
+  converged solve (300 control steps under a torque and a lean equal CPU
+  MuJoCo at 100 iterations to 1e-9 in float64:
+  ``test_one_newton_iteration_is_the_converged_solve``);
 * the handlebar torque T drives the steering motor (N m); the lean d is the
   target of the rider's slide servo, moved linearly from the last target to
   the new one over the substeps of the control step. The rider's servo is
   softened from the linearisation model's 300 rad/s to ``lean_rate``
-  (30 rad/s, critically damped) so that the +-2 cm commands of the task, which
-  can flip every 10 ms, do not throw the wheels off the ground (a servo of
-  300 rad/s does: the test of that name);
+  (30 rad/s, critically damped): the task's +-2 cm commands can flip every
+  10 ms, and at 300 rad/s such a jump pushes the frame with kilonewtons
+  (docs/bicycle_mjx.md: a 2 cm step of that servo lifts a wheel);
 * the rear-wheel drive holds the forward speed (its target set once on a
   settled ride, :func:`~mbptt_mjx.bodies.bicycle_linear.settle`).
 
@@ -178,20 +179,19 @@ class MJXBicycleBody:
         self.drive_ctrl = float(d.ctrl[self.ids["drive"]])
         self.rear_radius, self.front_radius = spec.rear_radius, spec.front_radius
         # geometry of the fork in the rear frame (rear-wheel-centre origin): steer anchor, axis, front centre
-        fork = m.body("fork").id
         j = m.joint("steer").id
-        self._fork_pos = np.asarray(m.body_pos[fork])
-        self._steer_anchor = self._fork_pos + np.asarray(m.jnt_pos[j])
+        fork_pos = np.asarray(m.body_pos[m.body("fork").id])
+        self._steer_anchor = fork_pos + np.asarray(m.jnt_pos[j])
         self._steer_axis = np.asarray(m.jnt_axis[j]) / np.linalg.norm(m.jnt_axis[j])
-        self._front_centre = self._fork_pos + np.asarray(m.body_pos[m.body("front_wheel").id])
+        self._front_centre = fork_pos + np.asarray(m.body_pos[m.body("front_wheel").id])
         # the settled ride, moved so that the rear wheel centre is over the origin, heading +x
         q0 = np.array(d.qpos)
         q0[:2] = 0.0
         self._qpos0 = jnp.asarray(q0, dtype)
         self._qvel0 = jnp.asarray(d.qvel, dtype)
         self._warm0 = jnp.asarray(d.qacc_warmstart, dtype)
-        self.wheelbase = float(np.linalg.norm(
-            self._contacts(self._qpos0)[1][:2] - self._contacts(self._qpos0)[0][:2]))
+        rear, front = self._contacts(self._qpos0)
+        self.wheelbase = float(np.linalg.norm(front[:2] - rear[:2]))
 
     # ---- geometry ------------------------------------------------------------
     def _contacts(self, qpos):

@@ -28,6 +28,8 @@ def _angle(text: str) -> float:
 
 
 def register(sub: argparse._SubParsersAction) -> None:
+    from mbptt_mjx.experiments.bicycle import BODIES
+
     p = sub.add_parser("bicycle", help="the Randløv bicycle (thesis ch. 4.3, appendix 2)",
                        description="Balance the Randløv & Alstrøm (1998) bicycle and ride it to a goal by BPTT.")
     bsub = p.add_subparsers(dest="command", metavar="{simulate,train,eval,compare,whipple}")
@@ -66,7 +68,7 @@ def register(sub: argparse._SubParsersAction) -> None:
     e.add_argument("--goal-angle", type=_angle, help="degrees off the initial heading (default: the training task's)")
     e.add_argument("--steps", type=common.positive_int, help="steps per ride (default: the training horizon)")
     e.add_argument("--lean-noise", type=common.nonneg_float, help="m, uniform noise on d (default: the training task's)")
-    e.add_argument("--body", choices=BODIES_CHOICES(), help="refuse the checkpoint unless it was trained on this body")
+    e.add_argument("--body", choices=BODIES, help="refuse the checkpoint unless it was trained on this body")
     e.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     e.set_defaults(func=cmd_eval)
 
@@ -96,12 +98,6 @@ def register(sub: argparse._SubParsersAction) -> None:
     w.add_argument("--json", action="store_true", help="print one JSON object on stdout")
     w.add_argument("--out", metavar="DIR", help="folder: write whipple.json and whipple.png (the paper's eigenvalue figure) there")
     w.set_defaults(func=cmd_whipple)
-
-
-def BODIES_CHOICES() -> tuple[str, ...]:
-    from mbptt_mjx.experiments.bicycle import BODIES
-
-    return BODIES
 
 
 def add_body_option(p: argparse.ArgumentParser) -> None:
