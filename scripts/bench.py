@@ -112,11 +112,13 @@ def main(argv: list[str] | None = None) -> int:
                              for b in args.bodies.split(",") for pre in (True, False)]
         checkpoint_partial()
     if "bicycle" in only:
-        result["bicycle"] = bench.bench_rows(
-            "bicycle", [b for b in args.bicycle_bodies.split(",") if b],
-            [int(n) for n in args.bicycle_batches.split(",") if n], steps=args.bicycle_steps,
-            min_time=float("inf"), max_repeats=3)
-        checkpoint_partial()
+        # batch-major, each row written as it is done: a killed run keeps the rows it finished
+        result["bicycle"] = []
+        for n in [int(n) for n in args.bicycle_batches.split(",") if n]:
+            for b in [b for b in args.bicycle_bodies.split(",") if b]:
+                result["bicycle"].append(bench.throughput("bicycle", b, n, steps=args.bicycle_steps,
+                                                          min_time=float("inf"), max_repeats=3))
+                checkpoint_partial()
     if "maze" in only:
         result["maze"] = bench.maze_table(trials=args.maze_trials, episodes=args.maze_episodes)
         checkpoint_partial()

@@ -295,3 +295,57 @@ def test_a_bicycle_checkpoint_renders_in_real_time_and_reads_back(tmp_path, caps
     assert mediapy.read_video(str(out)).shape == (21, 48, 64, 3)
     err = render_error([str(BIKE_RUN), "--out", str(tmp_path / "v.mp4"), "--camera", "oblique"], capsys)
     assert "unknown camera 'oblique'" in err and "follow" in err and "overview" in err
+
+
+# ---- an MJX bicycle ----------------------------------------------------------------
+def test_an_mjx_bicycle_ride_is_drawn_as_its_own_simulated_model(tmp_path):
+    """An MJX body's ride is drawn in the scene of that body's own spec (the benchmark bicycle: head angle,
+    trail), every joint set from the qpos it recorded: each body of the drawn bicycle stands where CPU MuJoCo's
+    kinematics of the body's own model puts it, the drawn tyres touch the ground at the contact points the task
+    saw, and the video has one frame per 0.1 s at 10 frames/s. Catches a ride posed from the analytic
+    equations' state (the randlov geometry: the fork and front wheel off by the trail and head angle), a
+    frame drawn from another step's qpos, and the wrong spec."""
+    import mujoco
+
+    from mbptt_mjx.experiments.bicycle import BicycleConfig, make_env
+    from mbptt_mjx.learn.train import TrainConfig, make_train, unstack
+    from mbptt_mjx.render.bicycle import BicycleScene, is_physical, rollout_rides, write_video
+    from mbptt_mjx.tasks.bicycle import BicycleTaskConfig
+
+    steps = 30
+    exp = BicycleConfig(body="mjx-benchmark", task=BicycleTaskConfig(horizon=steps))
+    train = make_train(make_env(exp), exp.actor, TrainConfig(iterations=1, batch_size=1, val_episodes=1))
+    params = unstack(train.init([0]).params, 0)
+    body = train.env.body
+    assert is_physical(body) and not is_physical(make_env(BicycleConfig()).body)
+    (ride,) = rollout_rides(train, params, 1, 3)
+    m_body = body.mj_model
+    assert ride.qpos.shape == (steps + 1, m_body.nq)
+    assert np.hypot(*(ride.qpos[steps, :2] - ride.qpos[0, :2])) > 0.25 * 5.0 * steps * 0.01  # it rode on
+    ref = mujoco.MjData(m_body)
+    with BicycleScene(32, 24, "follow", overlay=False, bike_spec=body.spec) as scene:
+        m, d = scene.model, scene.data
+        assert m.nq == m_body.nq
+        for t in (0, 17, steps):
+            scene.pose(ride, t)
+            ref.qpos[:] = ride.qpos[t]
+            mujoco.mj_kinematics(m_body, ref)
+            for name in ("rear_frame", "rider", "fork", "rear_wheel", "front_wheel"):
+                np.testing.assert_allclose(d.xpos[m.body(name).id], ref.xpos[m_body.body(name).id], atol=1e-9,
+                                           err_msg=f"{name} at step {t}")
+            # the drawn front tyre's lowest point is the front contact the task saw (float32 ride: 1e-5 m)
+            hub, axle = d.xpos[m.body("front_wheel").id], d.xmat[m.body("front_wheel").id].reshape(3, 3)[:, 1]
+            down = np.cross(axle, np.cross([0.0, 0.0, -1.0], axle))
+            low = hub + body.front_radius * down / np.linalg.norm(down)
+            np.testing.assert_allclose(low[:2], [ride.xf[t], ride.yf[t]], atol=1e-5, err_msg=f"front tyre, step {t}")
+            assert abs(low[2]) < 2e-3  # on the ground, within the soft contact's penetration
+        # the rear frame at another step is somewhere else: each frame is posed from its own step
+        scene.pose(ride, 0)
+        assert np.hypot(*(d.xpos[m.body("rear_frame").id][:2] - ref.xpos[m_body.body("rear_frame").id][:2])) > 0.5
+        # the benchmark's fork is not the randlov one: the scene is the body's own model
+        randlov = mujoco.MjModel.from_xml_path(str(Path(__file__).resolve().parents[1] / "models" / "bicycle_randlov.xml"))
+        assert not np.allclose(m.body("fork").pos, randlov.body("fork").pos)
+    out = tmp_path / "mjx_bike.mp4"
+    r = write_video(train, params, out, episodes=1, seed=3, width=32, height=24, fps=10, progress=False)
+    assert r["frames"] == steps // 10 + 1
+    assert mediapy.read_video(str(out)).shape == (steps // 10 + 1, 24, 32, 3)

@@ -11,8 +11,8 @@ from mbptt_mjx.commands import common
 def register(sub: argparse._SubParsersAction) -> None:
     p = sub.add_parser(
         "render", help="offscreen video of a trained agent (mp4 or GIF)", formatter_class=common.HelpFormatter,
-        description="Roll out a trained organism or (analytic) bicycle checkpoint with the training rollout core "
-                    "and write a video "
+        description="Roll out a trained organism or bicycle checkpoint (analytic or MJX body: an MJX bicycle is "
+                    "drawn as its own simulated MJCF model) with the training rollout core and write a video "
                     "(mp4, or a GIF when FILE ends in .gif). Headless: EGL, else OSMesa (MUJOCO_GL=egl|osmesa "
                     "picks one). stdout: the written paths only (--json: one object).")
     p.add_argument("checkpoint", help="checkpoint file, or run folder (its newest intact checkpoint)")

@@ -1,7 +1,13 @@
-"""Offscreen frames of the analytic (Randløv) bicycle, drawn as the MJCF bicycle itself.
+"""Offscreen frames of a bicycle ride: the analytic (Randløv) body drawn as the MJCF bicycle, or an MJX body's
+own MJCF bicycle posed from its own joint positions.
 
-The scene is the physical bicycle of :mod:`mbptt_mjx.bodies.bicycle_mjcf`
-(the ``randlov`` parameter set for the analytic body: built by
+An MJX body's ride (``mjx-randlov``, ``mjx-benchmark``) is drawn in the scene of
+that body's own spec (``body.spec``: its parameter set with its contact
+settings), every joint set from the ``qpos`` the ride recorded: what is drawn is
+the simulated bicycle itself, head angle, trail and tyre contacts included.
+
+For the analytic body the scene is the physical bicycle of :mod:`mbptt_mjx.bodies.bicycle_mjcf`
+(the ``randlov`` parameter set: built by
 :func:`~mbptt_mjx.bodies.bicycle_mjcf.build_mjcf` from the env's own
 ``BicycleParams``, so it is models/bicycle_randlov.xml for the defaults) with
 the scene added to its MJCF by :func:`scene_mjcf` (dm_control.mjcf): the floor
@@ -12,7 +18,7 @@ simulated anyway).
 
 Rides come from the project's one rollout core
 (:func:`mbptt_mjx.learn.rollout.rollout` with ``record=True``); each frame
-poses the bicycle's joints from the analytic state (:meth:`BicycleScene.pose`,
+poses an analytic ride's bicycle joints from the analytic state (:meth:`BicycleScene.pose`,
 MuJoCo's z up; the model's own axes: x forward, y left):
 
 * free joint "root" of the rear frame (origin at the rear wheel centre):
@@ -67,6 +73,7 @@ class Ride(NamedTuple):
     reward: np.ndarray  # (T,)
     goal_radius: float
     dt: float
+    qpos: np.ndarray | None = None  # (T+1, nq): an MJX body's own joint positions (None: the analytic body)
 
     @property
     def steps(self) -> int:
@@ -96,13 +103,23 @@ def rollout_rides(train: Any, params: Any, episodes: int, seed: int) -> list[Rid
         lean = jax.vmap(lambda o: env.actions(train.policy(params, o))[1])(obs)
         lean = jnp.concatenate([lean[:-1], lean[-2:-1]])  # the last state acts no more: hold the last lean
         fields = [jnp.concatenate([getattr(b0, f)[None], getattr(bikes, f)]) for f in FIELDS]
-        return fields + [lean], traj.reward
+        qpos = jnp.concatenate([s.body.qpos[None], traj.state.body.qpos]) if physical else jnp.zeros(())
+        return fields + [lean], traj.reward, qpos
 
+    physical = is_physical(env.body)
     states = train.draw(jax.random.key(seed), episodes)
-    fields, reward = jax.jit(jax.vmap(one))(states)
+    fields, reward, qpos = jax.jit(jax.vmap(one))(states)
     fields, reward, goal = [np.asarray(f) for f in fields], np.asarray(reward), np.asarray(states.task.goal)
-    return [Ride(*(f[i] for f in fields), goal[i], reward[i], float(env.cfg.goal_radius), float(env.params.dt))
+    qpos = np.asarray(qpos) if physical else None
+    return [Ride(*(f[i] for f in fields), goal[i], reward[i], float(env.cfg.goal_radius), float(env.params.dt),
+                 None if qpos is None else qpos[i])
             for i in range(episodes)]
+
+
+def is_physical(body: Any) -> bool:
+    """Whether `body` is a MuJoCo bicycle (an MJX body: its state carries its own qpos) rather than the
+    analytic equations (drawn as the randlov MJCF bicycle posed from their state)."""
+    return hasattr(body, "mj_model") and hasattr(body, "spec")
 
 
 def _yaw(a: float) -> np.ndarray:
@@ -220,16 +237,22 @@ class BicycleScene(gl.Scene):
         m, d, mc, q, s = self.model, self.data, self._mocap, self._qpos, self.spec
         if self._ride is not ride:
             self._ride, self._travelled = ride, ride.travelled()
-        back, front = self._travelled
-        quat = frame_quat(ride.psi[t], ride.omega[t])
-        hub = np.zeros(3)
-        mujoco.mju_rotVecQuat(hub, np.array([0.0, 0.0, s.rear_radius]), quat)
-        d.qpos[q["root"]:q["root"] + 3] = np.array([ride.xb[t], ride.yb[t], 0.0]) + hub
-        d.qpos[q["root"] + 3:q["root"] + 7] = quat
-        d.qpos[q["steer"]] = ride.theta[t]
-        d.qpos[q["rear_wheel"]] = back[t] / s.rear_radius
-        d.qpos[q["front_wheel"]] = front[t] / s.front_radius
-        d.qpos[q["lean"]] = ride.lean[t]
+        if ride.qpos is not None:  # an MJX ride: the body's own joints (the scene adds none of its own)
+            if ride.qpos.shape[-1] != m.nq:
+                raise ValueError(f"this ride has {ride.qpos.shape[-1]} joint positions, the scene's bicycle {m.nq}: "
+                                 "draw an MJX ride in the scene of its own body's spec")
+            d.qpos[:] = ride.qpos[t]
+        else:
+            back, front = self._travelled
+            quat = frame_quat(ride.psi[t], ride.omega[t])
+            hub = np.zeros(3)
+            mujoco.mju_rotVecQuat(hub, np.array([0.0, 0.0, s.rear_radius]), quat)
+            d.qpos[q["root"]:q["root"] + 3] = np.array([ride.xb[t], ride.yb[t], 0.0]) + hub
+            d.qpos[q["root"] + 3:q["root"] + 7] = quat
+            d.qpos[q["steer"]] = ride.theta[t]
+            d.qpos[q["rear_wheel"]] = back[t] / s.rear_radius
+            d.qpos[q["front_wheel"]] = front[t] / s.front_radius
+            d.qpos[q["lean"]] = ride.lean[t]
         d.mocap_pos[mc["chase"]] = (ride.xb[t], ride.yb[t], 0.0)
         d.mocap_quat[mc["chase"]] = _yaw(ride.psi[t])
         m.geom_size[self._goal_geom, 0] = ride.goal_radius
@@ -303,7 +326,9 @@ def write_video(train: Any, params: Any, out: str | Path, *, episodes: int = 4, 
     video.check_writable(out)
     if poster is not None:
         video.check_writable(poster)
-    with BicycleScene(tw, th, camera, bike_spec=bicycle_spec(train.env.params)) as scene:
+    body = train.env.body
+    spec = body.spec if is_physical(body) else bicycle_spec(train.env.params)
+    with BicycleScene(tw, th, camera, bike_spec=spec) as scene:
         rides = rollout_rides(train, params, episodes, seed)
         times = frame_steps(rides[0].steps, fps, rides[0].dt)
         times = np.concatenate([times, np.full(hold, times[-1])])
