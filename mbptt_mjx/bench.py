@@ -85,6 +85,10 @@ def throughput(system: str, body: str, batch: int, *, steps: int | None = None, 
     from mbptt_mjx.policy import apply_actor, init_actor
 
     env, actor, horizon = _experiment(system, body, steps)
+    if system == "bicycle":
+        from mbptt_mjx.experiments.bicycle import check_rides
+
+        check_rides(_body_of(env), batch, f"a benchmark row of batch {batch}")
     k_params, k_states = jax.random.split(jax.random.key(seed))
     params = init_actor(k_params, actor, env.obs_size, env.action_size)
     states = jax.vmap(env.reset)(jax.random.split(k_states, batch))

@@ -116,8 +116,13 @@ def main(argv: list[str] | None = None) -> int:
         result["bicycle"] = []
         for n in [int(n) for n in args.bicycle_batches.split(",") if n]:
             for b in [b for b in args.bicycle_bodies.split(",") if b]:
-                result["bicycle"].append(bench.throughput("bicycle", b, n, steps=args.bicycle_steps,
-                                                          min_time=float("inf"), max_repeats=3))
+                try:
+                    row = bench.throughput("bicycle", b, n, steps=args.bicycle_steps, min_time=float("inf"),
+                                           max_repeats=3)
+                except ValueError as e:  # a batch this machine can't step (the row says why)
+                    row = {"system": "bicycle", "body": b, "batch": n, "steps": args.bicycle_steps,
+                           "device": bench.device_name(), "skipped": str(e)}
+                result["bicycle"].append(row)
                 checkpoint_partial()
     if "maze" in only:
         result["maze"] = bench.maze_table(trials=args.maze_trials, episodes=args.maze_episodes)

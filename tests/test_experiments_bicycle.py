@@ -36,3 +36,41 @@ def test_short_bicycle_training_learns_to_stay_up_longer():
     assert before["balanced_fraction"] < 0.5 and after["balanced_fraction"] >= 0.9, (before, after)
     assert after["mean_upright_steps"] > before["mean_upright_steps"] + 5, (before, after)
     assert float(ret1[0]) > float(ret0[0]) + 0.2, (ret0, ret1)
+
+
+GOAL90 = __import__("pathlib").Path(__file__).resolve().parents[1] / "assets" / "bicycle" / "goal90"
+
+
+def test_chunked_evaluation_rides_the_same_rides(monkeypatch):
+    """Where a body limits the rides per compiled call (an MJX body on the CPU), `eval` rides each seed's
+    rides in equal chunks (the last padded): the outcomes equal the one-call evaluation's, ride for ride.
+    Catches a chunk that redraws or drops rides, a pad counted as rides, and seeds mixed up."""
+    from mbptt_mjx.commands import bicycle as cmd
+    from mbptt_mjx.commands.common import load_checkpoint
+
+    train, ts, _ = load_checkpoint(str(GOAL90), cmd.rebuild)
+    whole = cmd.evaluate_checkpoint(train, ts, 7, 5, steps=40)
+    monkeypatch.setattr("mbptt_mjx.experiments.bicycle.max_rides", lambda body: 3)
+    chunked = cmd.evaluate_checkpoint(train, ts, 7, 5, steps=40)
+    assert chunked == whole and chunked["episodes"] == 7 and len(chunked["per_seed"]) == 2
+    assert chunked["per_seed"][0] != chunked["per_seed"][1]  # two different controllers
+
+
+def test_the_mjx_bodies_refuse_cpu_batches_that_would_hang(capsys):
+    """On the CPU an MJX bicycle takes at most 512 rides per compiled call (XLA's CPU runtime never returns
+    from larger ones): `train` refuses seeds x batch above it with a clear error, before compiling anything;
+    the analytic body has no limit."""
+    import jax
+
+    from mbptt_mjx.bodies.bicycle_mjx import MAX_CPU_RIDES
+    from mbptt_mjx.cli import main
+    from mbptt_mjx.experiments.bicycle import check_rides, max_rides
+
+    assert jax.default_backend() == "cpu" and MAX_CPU_RIDES == 512
+    mjx_body = make_env(BicycleConfig(body="mjx-randlov")).body
+    assert max_rides(mjx_body) == 512 and max_rides(make_env(BicycleConfig()).body) is None
+    check_rides(mjx_body, 512, "x")  # at the limit: fine
+    assert main(["bicycle", "train", "--body", "mjx-randlov", "--seeds", "6", "--batch-size", "100",
+                 "--iterations", "1", "--no-progress"]) == 2
+    err = capsys.readouterr()[1]
+    assert "--batch-size 100 x 6 seeds steps 600 rides at once" in err and "at most 512" in err and "GPU" in err

@@ -60,6 +60,10 @@ from mbptt_mjx.bodies.randlov import BikeState, heading
 PARAMETER_SETS = mjcf_bike.PARAMETER_SETS
 CONTROL_DT = 0.01  # s, the task's control step (Randløv's dt)
 FALLEN_LIMIT = math.pi / 4  # rad of roll: past this the bicycle has fallen and lies still
+# Rides one compiled call may step at once on the CPU backend: with jaxlib 0.10.2, a vmapped batch of 600 or
+# more rides of this body never returns from XLA's CPU runtime (every thread idle in block_until_ready; 512
+# runs; docs/bicycle_mjx.md "Known problems"). The GPU has no such limit.
+MAX_CPU_RIDES = 512
 
 
 class MJXBikeState(NamedTuple):
@@ -133,6 +137,8 @@ finite_cotangent.defvjp(_fc_fwd, _fc_bwd)
 class MJXBicycleBody:
     """The MJCF bicycle on MJX as a bicycle-task body (module docstring).
 
+    ``max_cpu_rides``: at most this many rides per compiled call on the CPU (:data:`MAX_CPU_RIDES`).
+
     `params`: "randlov" or "benchmark" (:func:`~mbptt_mjx.bodies.bicycle_mjcf.spec`);
     `speed`: forward speed (m/s; default: the parameter set's: 10 km/h for
     randlov, 5 m/s for benchmark); `substeps`: `mjx.step` calls per 0.01 s
@@ -140,6 +146,8 @@ class MJXBicycleBody:
     (1 iteration: reverse-differentiable); `lean_rate`: the rider servo's
     natural frequency (rad/s; None: the model's 300).
     """
+
+    max_cpu_rides = MAX_CPU_RIDES
 
     def __init__(self, params: str = "randlov", *, speed: float | None = None, substeps: int = 2,
                  solver_iterations: int = 1, ls_iterations: int = 4, lean_rate: float | None = 30.0):

@@ -196,7 +196,7 @@ def rebuild(meta: dict, expect_body: str | tuple[str, ...] | None = None, **task
 def cmd_train(args: argparse.Namespace) -> int:
     import dataclasses
 
-    from mbptt_mjx.experiments.bicycle import BicycleConfig, default_train_config, make_env
+    from mbptt_mjx.experiments.bicycle import BicycleConfig, check_rides, default_train_config, make_env
 
     # every setting is checked (and the model built) before the run folder is touched
     common.init_distributed(args)
@@ -207,7 +207,14 @@ def cmd_train(args: argparse.Namespace) -> int:
             raise CLIError(f"--truncate {args.truncate} must divide --steps {exp.task.horizon}")
         cfg = dataclasses.replace(cfg, truncate=args.truncate)
     seeds = common.train_seeds(args)
-    train = common.make_train(make_env(exp), exp.actor, cfg, devices=args.devices)
+    env = make_env(exp)
+    try:  # seeds are vmapped: every seed's batch, validation and monitor rides are stepped at once
+        for what, n in (("--batch-size", cfg.batch_size), ("--val-episodes", cfg.val_episodes),
+                        ("the divergence guard's monitor set", cfg.monitor_episodes if cfg.rollback else 0)):
+            check_rides(env.body, len(seeds) * n, f"{what} {n} x {len(seeds)} seeds")
+    except ValueError as e:
+        raise CLIError(str(e)) from None
+    train = common.make_train(env, exp.actor, cfg, devices=args.devices)
     meta = {"experiment": "bicycle", "config": exp.to_json()}
     tk = exp.task
     with common.run_folder(args.out, resume=args.resume) as out:
@@ -230,11 +237,25 @@ def evaluate_checkpoint(train, ts, episodes: int, seed: int, steps: int | None =
     import jax
     import numpy as np
 
-    from mbptt_mjx.experiments.bicycle import evaluate, summarise
+    import jax.numpy as jnp
+
+    from mbptt_mjx.experiments.bicycle import evaluate, max_rides, summarise
 
     keys = jax.random.split(jax.random.key(seed), episodes)
-    fn = jax.jit(jax.vmap(lambda p: evaluate(train.env, train.policy, p, keys, steps)))
-    outcomes = jax.tree_util.tree_map(np.asarray, fn(ts.params))  # each (K, N)
+    limit = max_rides(train.env.body)
+    if limit is None:  # every seed's rides in one call
+        fn = jax.jit(jax.vmap(lambda p: evaluate(train.env, train.policy, p, keys, steps)))
+        outcomes = jax.tree_util.tree_map(np.asarray, fn(ts.params))  # each (K, N)
+    else:  # one seed at a time, in chunks of at most `limit` rides (the last padded): the same rides
+        size = -(-episodes // -(-episodes // limit))
+        padded = jnp.concatenate([keys, keys[: size * -(-episodes // size) - episodes]])
+        fn = jax.jit(lambda p, k: evaluate(train.env, train.policy, p, k, steps))
+        per_seed = []
+        for i in range(jax.tree_util.tree_leaves(ts.params)[0].shape[0]):
+            p = jax.tree_util.tree_map(lambda a: a[i], ts.params)
+            parts = [jax.tree_util.tree_map(np.asarray, fn(p, padded[j:j + size])) for j in range(0, len(padded), size)]
+            per_seed.append({n: np.concatenate([q[n] for q in parts])[:episodes] for n in parts[0]})
+        outcomes = {n: np.stack([o[n] for o in per_seed]) for n in per_seed[0]}
     result = summarise(outcomes)
     result["episodes"] = episodes
     k = outcomes["balanced"].shape[0]

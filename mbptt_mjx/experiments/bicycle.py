@@ -83,6 +83,22 @@ def task_params(body: Any, params: phys.BicycleParams = phys.BicycleParams()) ->
     return params._replace(v=body.speed, l=body.wheelbase)
 
 
+def max_rides(body: Any) -> int | None:
+    """Rides one compiled call may step at once with `body` on this backend (None: no limit): an MJX
+    body's ``max_cpu_rides`` on the CPU (XLA's CPU runtime hangs on larger batches of it)."""
+    limit = getattr(body, "max_cpu_rides", None)
+    return limit if limit is not None and jax.default_backend() == "cpu" else None
+
+
+def check_rides(body: Any, rides: int, what: str) -> None:
+    """ValueError naming `what` if `rides` rides at once exceed :func:`max_rides` of `body`."""
+    limit = max_rides(body)
+    if limit is not None and rides > limit:
+        raise ValueError(f"{what} steps {rides} rides at once; the {body.name} body takes at most {limit} per "
+                         f"compiled call on the CPU (XLA's CPU runtime hangs on larger MJX bicycle batches: "
+                         f"docs/bicycle_mjx.md): use fewer, or a GPU")
+
+
 def make_env(cfg: BicycleConfig, params: phys.BicycleParams = phys.BicycleParams()) -> BicycleEnv:
     body = make_body(cfg.body, cfg.task, params)
     return BicycleEnv(body, cfg.task, task_params(body, params))
