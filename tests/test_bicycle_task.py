@@ -52,6 +52,22 @@ def test_progress_reward_hand_value():
     assert float(r) == pytest.approx(1 / math.sqrt(2))
 
 
+def test_progress_reward_on_the_goal_and_for_a_batch_of_points():
+    """A front tyre that lands exactly on the goal earns a finite 0 (the guard under the square root; catches
+    `- 1e-12`, a NaN there), and the reward of a batch of (..., 2) points is each point's own (catches a sum
+    over every axis, the points' dot products added together)."""
+    goal = jnp.array([3.0, 4.0])
+    at_goal = BT.progress_reward(jnp.array([3.0, 3.0]), goal, goal)
+    assert np.isfinite(float(at_goal)) and float(at_goal) == 0.0
+    fronts = jnp.array([[0.0, 0.0], [1.0, 0.0], [2.0, 5.0]])
+    nexts = jnp.array([[0.0, 1.0], [1.5, 0.5], [2.2, 4.9]])
+    batch = BT.progress_reward(fronts, nexts, goal)
+    each = [float(BT.progress_reward(f, n, goal)) for f, n in zip(fronts, nexts)]
+    assert batch.shape == (3,)
+    np.testing.assert_allclose(np.asarray(batch), each, rtol=1e-12)
+    assert each[0] == pytest.approx(1 / math.sqrt(2))
+
+
 @pytest.mark.parametrize("tanh", [True, False])
 def test_step_reward_is_progress_minus_wrapped_penalties(tanh):
     cfg, env = make(tanh=tanh, penalties=("theta", "omega", "psi"))
