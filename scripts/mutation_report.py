@@ -67,19 +67,40 @@ def main(argv: list[str] | None = None) -> int:
         print("no mutmut results for these patterns under mutants/", file=sys.stderr)
         return 1
 
-    per_module: dict[str, collections.Counter] = collections.defaultdict(collections.Counter)
     per_function: dict[str, collections.Counter] = collections.defaultdict(collections.Counter)
+    module_by_function: dict[str, str] = {}
     survivors = []
     for name, status in sorted(results.items()):
         if status == "survived" and name in equivalent:
             status = "equivalent"
         if status == "survived" and name in killed_later:
             status = "killed later"
-        per_module[module_of(name)][status] += 1
-        per_function[f"{module_of(name)}.{function_of(name)}"][status] += 1
+        f = f"{module_of(name)}.{function_of(name)}"
+        per_function[f][status] += 1
+        module_by_function[f] = module_of(name)
         if status in ("survived", "equivalent", "killed later"):
             survivors.append({"mutant": name, "status": status,
                               "reason": equivalent.get(name) or killed_later.get(name), "diff": diff_of(name)})
+
+    # A function this run checked nothing of keeps the counts of the report it replaces (an earlier run of
+    # other groups, whose mutants/ folder is gone): one report for every run so far, each function's latest.
+    earlier = []
+    prev_path = out / "report.json"
+    if prev_path.exists():
+        prev = json.loads(prev_path.read_text())
+        for f, r in prev.get("per_function", {}).items():
+            new_checked = sum(v for k, v in per_function.get(f, {}).items() if k not in ("not checked", "no tests"))
+            if r.get("checked") and not new_checked:
+                per_function[f] = collections.Counter({k: v for k, v in r.items() if k in STATUS.values()
+                                                       or k in ("equivalent", "killed later", "suspicious")})
+                module_by_function[f] = r.get("module") or max((m for m in prev["per_module"] if f.startswith(m + ".")),
+                                                               key=len)
+                earlier.append(f)
+                survivors += [s for s in prev.get("survivors", []) if f"{module_of(s['mutant'])}.{function_of(s['mutant'])}" == f]
+    per_module: dict[str, collections.Counter] = collections.defaultdict(collections.Counter)
+    for f, c in per_function.items():
+        per_module[module_by_function[f]].update(c)
+    survivors.sort(key=lambda s: s["mutant"])
 
     def row(c: collections.Counter) -> dict:
         checked = (c["killed"] + c["killed later"] + c["survived"] + c["timeout"] + c["equivalent"] + c["segfault"]
@@ -98,7 +119,8 @@ def main(argv: list[str] | None = None) -> int:
         "patterns": args.patterns,
         "total": row(total),
         "per_module": {m: row(c) for m, c in sorted(per_module.items())},
-        "per_function": {f: row(c) for f, c in sorted(per_function.items())},
+        "per_function": {f: dict(row(c), module=module_by_function[f]) for f, c in sorted(per_function.items())},
+        "from_earlier_runs": sorted(earlier),
         "survivors": survivors,
     }
     (out / "report.json").write_text(json.dumps(report, indent=1, ensure_ascii=False) + "\n")
@@ -117,7 +139,8 @@ def main(argv: list[str] | None = None) -> int:
     lines += ["## Per function", "", "| function | mutants | " + " | ".join(cols) + " |",
               "|---|---|" + "---|" * len(cols)]
     for f, r in report["per_function"].items():
-        lines.append(f"| {f} | {r['total']} | " + " | ".join(str(r.get(c, 0)) for c in cols) + " |")
+        mark = " (earlier run)" if f in earlier else ""
+        lines.append(f"| {f}{mark} | {r['total']} | " + " | ".join(str(r.get(c, 0)) for c in cols) + " |")
     lines += ["", "## Survivors", ""]
     for s in survivors:
         why = {"equivalent": f" (equivalent: {s['reason']})", "killed later": f" (killed later by `{s['reason']}`)"

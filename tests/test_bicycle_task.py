@@ -245,3 +245,39 @@ def test_evaluate_metrics_of_a_do_nothing_rider():
     assert bool(np.all(out["balanced"])) and bool(np.all(out["reached"]))
     ridden = P.v * 200 * P.dt
     np.testing.assert_allclose(np.asarray(out["progress_ratio"]), min(1.0, (5.0 - abs(5.0 - ridden)) / ridden), rtol=1e-6)
+
+
+class _ScriptedBody:
+    """A body whose bicycle rolls to omega = `roll` at a step with a positive torque, and stays put
+    otherwise: the task's own logic, at exactly the states it decides on."""
+
+    def __init__(self, roll):
+        self.roll = roll
+
+    def init(self, bike):
+        return bike
+
+    def bike(self, s):
+        return s
+
+    def step(self, s, torque, lean):
+        return s._replace(omega=jnp.where(torque > 0, self.roll, s.omega))
+
+
+def test_termination_and_the_horizon_at_their_boundaries():
+    """`terminate` ends a ride at |omega| >= pi/9, pi/9 itself included (catches `>`), and not just inside
+    it; every ride is done exactly at step `horizon`, not one step earlier or later (catches `t > horizon`)."""
+    cfg = BT.BicycleTaskConfig(terminate=True, horizon=3)
+    start, goal = phys.initial_state(P), jnp.array([0.0, 30.0])
+    push = jnp.array([0.5, 0.0])
+    at = BT.BicycleEnv(_ScriptedBody(BT.TERMINATE_AT), cfg, P)
+    s1 = at.step(at.reset_to(start, goal), push)
+    assert float(s1.body.omega) == BT.TERMINATE_AT and bool(s1.done) and int(s1.t) == 1
+    inside = BT.BicycleEnv(_ScriptedBody(float(np.nextafter(BT.TERMINATE_AT, 0.0))), cfg, P)
+    assert not bool(inside.step(inside.reset_to(start, goal), push).done)
+    env = BT.BicycleEnv(_ScriptedBody(0.0), dataclasses.replace(cfg, terminate=False), P)
+    s, dones = env.reset_to(start, goal), []
+    for _ in range(4):
+        s = env.step(s, push)
+        dones.append(bool(s.done))
+    assert dones == [False, False, True, True] and int(s.t) == 3  # done at step 3, then frozen
