@@ -248,8 +248,8 @@ def test_evaluate_metrics_of_a_do_nothing_rider():
 
 
 class _ScriptedBody:
-    """A body whose bicycle rolls to omega = `roll` at a step with a positive torque, and stays put
-    otherwise: the task's own logic, at exactly the states it decides on."""
+    """A body whose bicycle rolls to omega = `roll` at a step with a positive torque, and stands upright
+    (omega = 0) otherwise: the task's own logic, at exactly the states it decides on."""
 
     def __init__(self, roll):
         self.roll = roll
@@ -261,7 +261,7 @@ class _ScriptedBody:
         return s
 
     def step(self, s, torque, lean):
-        return s._replace(omega=jnp.where(torque > 0, self.roll, s.omega))
+        return s._replace(omega=jnp.where(torque > 0, self.roll, 0.0))
 
 
 def test_termination_and_the_horizon_at_their_boundaries():
@@ -281,3 +281,17 @@ def test_termination_and_the_horizon_at_their_boundaries():
         s = env.step(s, push)
         dones.append(bool(s.done))
     assert dones == [False, False, True, True] and int(s.t) == 3  # done at step 3, then frozen
+
+
+def test_a_bicycle_that_fell_stays_fallen_in_the_outcomes():
+    """Once |omega| > pi/15 a ride is no longer balanced, even if the bicycle stands up again afterwards: its
+    upright steps stop counting (catches `balanced | ...`). A start within the goal radius counts as reached."""
+    env = BT.BicycleEnv(_ScriptedBody(1.01 * phys.FALLEN), BT.BicycleTaskConfig(horizon=5, goal_radius=100.0), P)
+    s = env.reset_to(phys.initial_state(P), jnp.array([0.0, 30.0]))
+    assert bool(s.task.balanced) and bool(s.task.reached)  # within the (huge) goal radius at the start
+    s = env.reset_to(phys.initial_state(P), jnp.array([0.0, 300.0]))
+    s = env.step(s, jnp.zeros(2))  # upright
+    s = env.step(s, jnp.array([0.5, 0.0]))  # fallen
+    for _ in range(3):
+        s = env.step(s, jnp.zeros(2))  # upright again
+    assert not bool(s.task.balanced) and int(s.task.upright_steps) == 1 and int(s.t) == 5
