@@ -285,7 +285,8 @@ def test_termination_and_the_horizon_at_their_boundaries():
 
 def test_a_bicycle_that_fell_stays_fallen_in_the_outcomes():
     """Once |omega| > pi/15 a ride is no longer balanced, even if the bicycle stands up again afterwards: its
-    upright steps stop counting (catches `balanced | ...`). A start within the goal radius counts as reached."""
+    upright steps stop counting (catches `balanced | ...`); exactly pi/15 is still balanced (catches `<`). A
+    start within the goal radius counts as reached."""
     env = BT.BicycleEnv(_ScriptedBody(1.01 * phys.FALLEN), BT.BicycleTaskConfig(horizon=5, goal_radius=100.0), P)
     s = env.reset_to(phys.initial_state(P), jnp.array([0.0, 30.0]))
     assert bool(s.task.balanced) and bool(s.task.reached)  # within the (huge) goal radius at the start
@@ -295,3 +296,6 @@ def test_a_bicycle_that_fell_stays_fallen_in_the_outcomes():
     for _ in range(3):
         s = env.step(s, jnp.zeros(2))  # upright again
     assert not bool(s.task.balanced) and int(s.task.upright_steps) == 1 and int(s.t) == 5
+    edge = BT.BicycleEnv(_ScriptedBody(phys.FALLEN), env.cfg, P)  # exactly pi/15: still balanced
+    s = edge.step(edge.reset_to(phys.initial_state(P), jnp.array([0.0, 300.0])), jnp.array([0.5, 0.0]))
+    assert float(s.body.omega) == phys.FALLEN and bool(s.task.balanced) and int(s.task.upright_steps) == 1
