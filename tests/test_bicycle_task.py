@@ -249,7 +249,8 @@ def test_evaluate_metrics_of_a_do_nothing_rider():
 
 class _ScriptedBody:
     """A body whose bicycle rolls to omega = `roll` at a step with a positive torque, and stands upright
-    (omega = 0) otherwise: the task's own logic, at exactly the states it decides on."""
+    (omega = 0) otherwise, and moves 1 m along +y each step: the task's own logic, at exactly the states
+    it decides on."""
 
     def __init__(self, roll):
         self.roll = roll
@@ -261,7 +262,7 @@ class _ScriptedBody:
         return s
 
     def step(self, s, torque, lean):
-        return s._replace(omega=jnp.where(torque > 0, self.roll, 0.0))
+        return s._replace(omega=jnp.where(torque > 0, self.roll, 0.0), yf=s.yf + 1.0, yb=s.yb + 1.0)
 
 
 def test_termination_and_the_horizon_at_their_boundaries():
@@ -299,3 +300,18 @@ def test_a_bicycle_that_fell_stays_fallen_in_the_outcomes():
     edge = BT.BicycleEnv(_ScriptedBody(phys.FALLEN), env.cfg, P)  # exactly pi/15: still balanced
     s = edge.step(edge.reset_to(phys.initial_state(P), jnp.array([0.0, 300.0])), jnp.array([0.5, 0.0]))
     assert float(s.body.omega) == phys.FALLEN and bool(s.task.balanced) and int(s.task.upright_steps) == 1
+
+
+def test_the_goal_is_reached_on_its_radius():
+    """A front tyre that comes exactly `goal_radius` from the goal has reached it (catches `<`), one that
+    stops just outside has not."""
+    start = phys.initial_state(P)
+    front = np.array([float(start.xf), float(start.yf) + 1.0])  # after one step of the scripted body
+    goal = front + np.array([0.0, 2.5])
+    radius = float(goal[1] - front[1])  # the distance the task will compute, exactly
+    for r, want in ((radius, True), (float(np.nextafter(radius, 0.0)), False)):
+        env = BT.BicycleEnv(_ScriptedBody(0.0), BT.BicycleTaskConfig(horizon=5, goal_radius=r), P)
+        s = env.reset_to(start, jnp.asarray(goal))
+        assert not bool(s.task.reached)
+        s = env.step(s, jnp.zeros(2))
+        assert bool(s.task.reached) == want
