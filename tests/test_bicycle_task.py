@@ -99,9 +99,13 @@ def test_forward_reward_and_observations():
 
 
 def test_actions_are_scaled_and_clipped():
+    """T = 2 a_0 and d = 0.02 a_1 inside the range, each clipped at both ends (catches a missing bound)."""
     _, env = make()
     T, d = env.actions(jnp.array([0.5, -2.0]))
     assert float(T) == pytest.approx(1.0) and float(d) == pytest.approx(-0.02)
+    for a, want in (((3.0, 3.0), (2.0, 0.02)), ((-3.0, -3.0), (-2.0, -0.02)), ((-0.25, 0.5), (-0.5, 0.01))):
+        T, d = env.actions(jnp.array(a))
+        assert (float(T), float(d)) == pytest.approx(want, rel=1e-12), a
 
 
 def test_reset_places_goals_at_distance_and_angle():
