@@ -47,6 +47,18 @@ def test_penalty_switches():
     assert float(BT.penalty_terms(dataclasses.replace(cfg, penalties=()), th, om, ps)) == 0.0
 
 
+def test_penalty_terms_keep_the_inputs_shape_and_precision():
+    """The summed penalties have the shape and float precision of the angles they are given, also with
+    every penalty switched off (catches a float64 or scalar starting total: float32 rides would turn float64,
+    a batch of rides would get one scalar)."""
+    cfg = BT.BicycleTaskConfig(penalties=("theta", "omega", "psi"))
+    th, om, ps = (jnp.array(v, jnp.float32) for v in ([0.1, 1.3963, 0.2], [0.3, 0.0, 0.1], [3.0, 0.5, 0.0]))
+    on = BT.penalty_terms(cfg, th, om, ps)
+    off = BT.penalty_terms(dataclasses.replace(cfg, penalties=()), th, om, ps)
+    assert on.dtype == jnp.float32 and on.shape == (3,) and float(on[0]) > 0
+    assert off.dtype == jnp.float32 and off.shape == (3,) and not np.asarray(off).any()
+
+
 def test_progress_reward_hand_value():
     r = BT.progress_reward(jnp.array([0.0, 0.0]), jnp.array([0.0, 1.0]), jnp.array([3.0, 4.0]))
     assert float(r) == pytest.approx(1 / math.sqrt(2))
