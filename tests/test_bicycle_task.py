@@ -59,6 +59,19 @@ def test_penalty_terms_keep_the_inputs_shape_and_precision():
     assert off.dtype == jnp.float32 and off.shape == (3,) and not np.asarray(off).any()
 
 
+def test_penalty_terms_use_the_configured_power():
+    """Each barrier is raised to the task's `power`, not to the barrier's default 8 (catches a dropped power)."""
+    cfg = BT.BicycleTaskConfig(penalties=("theta", "omega", "psi"), power=2)
+    th, om, ps = 1.3963, 0.3, math.pi
+    terms = {"theta": (th / (0.5 * cfg.theta_width) - 1) ** 2, "omega": (om / (0.5 * cfg.omega_width) - 1) ** 2,
+             "psi": (ps / (0.5 * cfg.psi_width) - 1) ** 2}
+    assert all(v > 0 for v in terms.values())
+    assert float(BT.penalty_terms(cfg, th, om, ps)) == pytest.approx(sum(terms.values()), rel=1e-12)
+    for only, want in terms.items():
+        assert float(BT.penalty_terms(dataclasses.replace(cfg, penalties=(only,)), th, om, ps)) == pytest.approx(
+            want, rel=1e-12), only
+
+
 def test_progress_reward_hand_value():
     r = BT.progress_reward(jnp.array([0.0, 0.0]), jnp.array([0.0, 1.0]), jnp.array([3.0, 4.0]))
     assert float(r) == pytest.approx(1 / math.sqrt(2))
