@@ -130,3 +130,18 @@ def test_omniscient_bound_per_episode_and_its_mean_without_the_z_term():
     assert abs(xy_part.mean() - exact) < 4 * se, (xy_part.mean(), exact, se)
     se_z = z.std(ddof=1) / np.sqrt(z.size)
     assert abs(z.mean()) < 4 * se_z and z.std() == pytest.approx(Z / np.sqrt(3), rel=0.02)
+
+
+def test_food_density_of_a_batch_of_positions_is_each_ones_own():
+    """food_density takes (..., 2) positions: a batch gives each position's own density, the exact
+    z + exp(-|p - food|^2 / length_scale) (catches a sum over every axis, which mixes the positions)."""
+    from mbptt_mjx.tasks.organism import Food, food_density
+
+    cfg = OrganismTaskConfig()
+    food = Food(jnp.array([0.5, -1.0]), jnp.array(0.25))
+    pos = jnp.array([[0.0, 0.0], [0.5, -1.0], [2.0, 1.0]])
+    want = [0.25 + np.exp(-np.sum((np.asarray(p) - [0.5, -1.0]) ** 2) / cfg.length_scale) for p in pos]
+    got = food_density(cfg, food, pos)
+    assert got.shape == (3,)
+    np.testing.assert_allclose(np.asarray(got), want, rtol=1e-12)
+    assert float(got[1]) == pytest.approx(1.25)  # on the pile: z + 1
