@@ -50,7 +50,7 @@ def test_chunked_evaluation_rides_the_same_rides(monkeypatch):
 
     train, ts, _ = load_checkpoint(str(GOAL90), cmd.rebuild)
     whole = cmd.evaluate_checkpoint(train, ts, 7, 5, steps=40)
-    monkeypatch.setattr("mbptt_mjx.experiments.bicycle.max_rides", lambda body: 3)
+    monkeypatch.setattr("mbptt_mjx.experiments.bicycle.max_rides", lambda body: 6)  # 3 rides per seed per call: chunks of 3, 3 and 1 + 2 padded
     chunked = cmd.evaluate_checkpoint(train, ts, 7, 5, steps=40)
     assert chunked == whole and chunked["episodes"] == 7 and len(chunked["per_seed"]) == 2
     assert chunked["per_seed"][0] != chunked["per_seed"][1]  # two different controllers

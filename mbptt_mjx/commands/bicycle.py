@@ -235,30 +235,25 @@ def cmd_train(args: argparse.Namespace) -> int:
 def evaluate_checkpoint(train, ts, episodes: int, seed: int, steps: int | None = None) -> dict:
     """Outcome fractions over every seed's `episodes` rides drawn from `seed`."""
     import jax
-    import numpy as np
-
     import jax.numpy as jnp
+    import numpy as np
 
     from mbptt_mjx.experiments.bicycle import evaluate, max_rides, summarise
 
     keys = jax.random.split(jax.random.key(seed), episodes)
+    k = jax.tree_util.tree_leaves(ts.params)[0].shape[0]
+    # every seed's rides in one call or, where the body limits the rides per call (an MJX body on the CPU),
+    # in equal chunks of at most that many rides over all seeds, the last chunk padded: the same rides
     limit = max_rides(train.env.body)
-    if limit is None:  # every seed's rides in one call
-        fn = jax.jit(jax.vmap(lambda p: evaluate(train.env, train.policy, p, keys, steps)))
-        outcomes = jax.tree_util.tree_map(np.asarray, fn(ts.params))  # each (K, N)
-    else:  # one seed at a time, in chunks of at most `limit` rides (the last padded): the same rides
-        size = -(-episodes // -(-episodes // limit))
-        padded = jnp.concatenate([keys, keys[: size * -(-episodes // size) - episodes]])
-        fn = jax.jit(lambda p, k: evaluate(train.env, train.policy, p, k, steps))
-        per_seed = []
-        for i in range(jax.tree_util.tree_leaves(ts.params)[0].shape[0]):
-            p = jax.tree_util.tree_map(lambda a: a[i], ts.params)
-            parts = [jax.tree_util.tree_map(np.asarray, fn(p, padded[j:j + size])) for j in range(0, len(padded), size)]
-            per_seed.append({n: np.concatenate([q[n] for q in parts])[:episodes] for n in parts[0]})
-        outcomes = {n: np.stack([o[n] for o in per_seed]) for n in per_seed[0]}
+    per = episodes if limit is None else max(1, limit // k)
+    chunks = -(-episodes // per)
+    size = -(-episodes // chunks)
+    padded = jnp.concatenate([keys, keys[: size * chunks - episodes]])
+    fn = jax.jit(jax.vmap(lambda p, ks: evaluate(train.env, train.policy, p, ks, steps), in_axes=(0, None)))
+    parts = [jax.tree_util.tree_map(np.asarray, fn(ts.params, padded[j * size:(j + 1) * size])) for j in range(chunks)]
+    outcomes = {n: np.concatenate([q[n] for q in parts], axis=1)[:, :episodes] for n in parts[0]}  # each (K, N)
     result = summarise(outcomes)
     result["episodes"] = episodes
-    k = outcomes["balanced"].shape[0]
     result["per_seed"] = [summarise({n: v[i] for n, v in outcomes.items()}) for i in range(k)]
     return result
 

@@ -103,16 +103,15 @@ def rollout_rides(train: Any, params: Any, episodes: int, seed: int) -> list[Rid
         lean = jax.vmap(lambda o: env.actions(train.policy(params, o))[1])(obs)
         lean = jnp.concatenate([lean[:-1], lean[-2:-1]])  # the last state acts no more: hold the last lean
         fields = [jnp.concatenate([getattr(b0, f)[None], getattr(bikes, f)]) for f in FIELDS]
-        qpos = jnp.concatenate([s.body.qpos[None], traj.state.body.qpos]) if physical else jnp.zeros(())
+        qpos = jnp.concatenate([s.body.qpos[None], traj.state.body.qpos]) if physical else None
         return fields + [lean], traj.reward, qpos
 
     physical = is_physical(env.body)
     states = train.draw(jax.random.key(seed), episodes)
     fields, reward, qpos = jax.jit(jax.vmap(one))(states)
     fields, reward, goal = [np.asarray(f) for f in fields], np.asarray(reward), np.asarray(states.task.goal)
-    qpos = np.asarray(qpos) if physical else None
     return [Ride(*(f[i] for f in fields), goal[i], reward[i], float(env.cfg.goal_radius), float(env.params.dt),
-                 None if qpos is None else qpos[i])
+                 None if qpos is None else np.asarray(qpos[i]))
             for i in range(episodes)]
 
 
