@@ -3,7 +3,7 @@
 This top-level module stays import-light on purpose: `mbptt_mjx.maze` must be
 importable without loading JAX (the maze is pure Python). When gymnasium is
 installed (the optional extra ``baselines``), importing the package registers
-``mbptt/Maze-v0`` and ``mbptt/Organism-v0`` with it (docs/baselines.md); the
+``mbptt/Maze-v0``, ``mbptt/Organism-v0`` and ``mbptt/Bicycle-v0`` with it (docs/baselines.md); the
 registration loads gymnasium only, and nothing when it is absent.
 """
 

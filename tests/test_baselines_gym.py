@@ -1,4 +1,4 @@
-"""The gymnasium adapters (mbptt/Maze-v0, mbptt/Organism-v0): checkers, step-for-step agreement
+"""The gymnasium adapters (mbptt/Maze-v0, mbptt/Organism-v0, mbptt/Bicycle-v0): checkers, step-for-step agreement
 with the envs they wrap, seeding, bad kwargs, and a core that imports no gymnasium (issue 15).
 
 Needs gymnasium only (the test extra has it); the SB3 checker test skips without stable-baselines3.
@@ -25,6 +25,10 @@ def maze(**kw):
 
 def organism(**kw):
     return gym.make("mbptt/Organism-v0", **kw).unwrapped
+
+
+def bicycle(**kw):
+    return gym.make("mbptt/Bicycle-v0", **kw).unwrapped
 
 
 # ---- maze ------------------------------------------------------------------------------
@@ -189,7 +193,131 @@ def test_organism_bad_kwargs_name_the_value_and_the_allowed_ones(kwargs, match):
         organism(**kwargs)
 
 
-def test_sb3_checker_accepts_both_envs(poe_mgu):
+# ---- bicycle ---------------------------------------------------------------------------
+@pytest.fixture(scope="module")
+def short_ride():
+    return bicycle(horizon=100)
+
+
+def test_bicycle_passes_gymnasiums_checker_with_the_tasks_sizes(short_ride):
+    check_env(short_ride, skip_render_check=True)
+    assert short_ride.observation_space.shape == (6,) and short_ride.action_space.shape == (2,)
+    assert short_ride.config.task.horizon == 100 and short_ride.config.body == "analytic"
+
+
+def _ride_both(env, actions, seed):
+    """Step the gymnasium env and the JAX env it wraps with the same actions, from the same key."""
+    import jax
+    import jax.numpy as jnp
+
+    from mbptt_mjx.experiments.bicycle import make_env
+
+    ref = make_env(env.config)
+    obs, info = env.reset(seed=seed)
+    state = ref.reset(jax.random.split(jax.random.key(seed))[1])  # the env splits its key at every reset
+    np.testing.assert_allclose(obs, np.asarray(state.obs), rtol=1e-6, atol=1e-6)
+    assert info == {"t": 0, "balanced": True, "reached": False}
+    steps = []
+    for a in actions:
+        obs, r, term, trunc, info = env.step(a)
+        state = ref.step(state, jnp.clip(jnp.asarray(a), -1, 1))
+        np.testing.assert_allclose(obs, np.asarray(state.obs), rtol=1e-5, atol=1e-6)
+        assert r == pytest.approx(float(state.reward), rel=1e-5, abs=1e-7)
+        assert info["t"] == int(state.t) and info["balanced"] == bool(state.task.balanced)
+        steps.append((term, trunc))
+        if term or trunc:
+            break
+    return steps, state
+
+
+def test_bicycle_steps_match_the_jax_env_and_end_truncated_at_the_horizon(short_ride):
+    rng = np.random.default_rng(2)
+    actions = rng.uniform(-1.5, 1.5, (100, 2)).astype(np.float32) * np.float32(0.05)  # small pushes: it rides on
+    steps, state = _ride_both(short_ride, actions, seed=5)
+    assert len(steps) == 100 and steps[-1] == (False, True) and not any(t or u for t, u in steps[:-1])
+    assert bool(state.task.balanced)
+
+
+def test_bicycle_with_terminate_ends_terminated_at_a_fall_and_not_before():
+    """Full steering torque one way (beyond the box: clipped) throws the bicycle over: with
+    terminate=True the ride ends `terminated` at the step its lean passes pi/9; without it the
+    same ride goes on to the horizon and ends `truncated`."""
+    from mbptt_mjx.tasks.bicycle import TERMINATE_AT
+
+    push = np.tile(np.float32([3.0, 1.0]), (300, 1))
+    steps, state = _ride_both(bicycle(horizon=300, terminate=True), push, seed=1)
+    assert steps[-1] == (True, False) and len(steps) < 300 and not any(t or u for t, u in steps[:-1])
+    from mbptt_mjx.experiments.bicycle import make_body
+
+    omega = float(make_body("analytic").bike(state.body).omega)
+    assert abs(omega) >= TERMINATE_AT and not bool(state.task.balanced)
+    on, _ = _ride_both(bicycle(horizon=len(steps) + 5, terminate=False), push[: len(steps) + 5], seed=1)
+    assert on[-1] == (False, True) and len(on) == len(steps) + 5
+
+
+def test_an_mjx_bicycle_is_a_gymnasium_env_too_and_its_fall_ends_the_ride():
+    """mbptt/Bicycle-v0 on the MJCF bicycle (MJX): gymnasium's checker passes, and full torque
+    throws the simulated bicycle over: the ride ends `terminated` once the body's own lean passes
+    pi/9 (read through the body, not the analytic state), with the info saying it fell."""
+    from mbptt_mjx.tasks.bicycle import TERMINATE_AT
+
+    env = bicycle(body="mjx-randlov", horizon=400, terminate=True)
+    check_env(env, skip_render_check=True)
+    env.reset(seed=0)
+    for t in range(1, 401):
+        obs, r, term, trunc, info = env.step(np.float32([1.0, 1.0]))
+        if term or trunc:
+            break
+    assert term and not trunc and t < 400 and info["t"] == t and not info["balanced"]
+    omega = float(env.jax_env.body.bike(env._state.body).omega)
+    assert abs(omega) >= TERMINATE_AT and np.isfinite(obs).all() and np.isfinite(r)
+
+
+def test_bicycle_seeding_fixes_the_rides(short_ride):
+    firsts = [short_ride.reset(seed=s)[0] for s in (11, 11, 12)]
+    assert np.array_equal(firsts[0], firsts[1]) and not np.array_equal(firsts[0], firsts[2])
+
+
+def test_bicycle_validation_is_mbptt_bicycle_evals_numbers(short_ride):
+    """validation_outcomes of a frozen actor = experiments.bicycle.evaluate (what `mbptt bicycle
+    eval` reports) of the same actor on the trainer's fixed rides, every summary number."""
+    import jax
+    import jax.numpy as jnp
+
+    from mbptt_mjx.experiments.bicycle import THESIS_ACTOR, evaluate, summarise
+    from mbptt_mjx.policy import apply_actor, init_actor
+
+    env = short_ride
+    actor = dataclasses_replace(THESIS_ACTOR, init_std=0.3)  # big enough that some rides fall
+    params = init_actor(jax.random.key(3), actor, 6, 2)
+    act = lambda o: np.asarray(apply_actor(actor, params, jnp.asarray(o)))  # noqa: E731
+    ours = env.validation_outcomes(act, seed=20231, episodes=24)
+    keys = jax.random.split(jax.random.key(20231), 24)
+    theirs = summarise(evaluate(env.jax_env, lambda p, o: apply_actor(actor, p, o), params, keys))
+    assert ours.keys() == theirs.keys() and ours["episodes"] == 24
+    for k in ours:
+        assert ours[k] == pytest.approx(theirs[k], rel=1e-5, abs=1e-6), k
+    assert 0 < ours["balanced_fraction"] < 1  # the comparison covers rides that fell and rides that did not
+
+
+def dataclasses_replace(obj, **kw):
+    import dataclasses
+
+    return dataclasses.replace(obj, **kw)
+
+
+@pytest.mark.parametrize("kwargs, match", [
+    ({"body": "mjx"}, r"unknown body 'mjx'; choose one of analytic, mjx-randlov, mjx-benchmark"),
+    ({"speed": 3.0}, r"unknown bicycle task option 'speed'; choose from reward, penalties, .*horizon"),
+    ({"goal_angle": 200.0}, r"goal-angle must be between 0 and 180 degrees, got 200.0"),
+    ({"reward": "distance"}, r"unknown reward 'distance'; choose one of goal, forward"),
+])
+def test_bicycle_bad_kwargs_name_the_value_and_the_allowed_ones(kwargs, match):
+    with pytest.raises(ValueError, match=match):
+        bicycle(**kwargs)
+
+
+def test_sb3_checker_accepts_every_env(poe_mgu, short_ride):
     sb3_checker = pytest.importorskip("stable_baselines3.common.env_checker")
     import warnings
 
@@ -197,6 +325,7 @@ def test_sb3_checker_accepts_both_envs(poe_mgu):
         warnings.simplefilter("ignore")  # the organism's unbounded observation box is a warning, not an error
         sb3_checker.check_env(maze(maze="cross", memory=True))
         sb3_checker.check_env(poe_mgu)
+        sb3_checker.check_env(short_ride)
 
 
 def test_the_core_imports_no_gymnasium_when_it_is_absent():

@@ -17,9 +17,7 @@ An episode is the task's horizon (30 steps); it ends with ``truncated=True``
 return is the task's undiscounted sum, so returns sit in the same tables as
 BPTT's.
 
-Seeding: ``reset(seed=s)`` restarts the env's key at ``jax.random.key(s)``;
-every reset (seeded or not) splits it, and the episode is ``env.reset`` of the
-split key, so a seed fixes the whole sequence of episodes.
+Seeding and the jitted reset / step: :mod:`mbptt_mjx.baselines.jax_gym`.
 """
 
 from __future__ import annotations
@@ -31,86 +29,39 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
+from mbptt_mjx.baselines.jax_gym import JaxGymEnv, check_choice
 from mbptt_mjx.experiments.organism import BODIES, OrganismConfig, make_env
 from mbptt_mjx.memory import CELLS
 from mbptt_mjx.tasks.organism import TASKS, OrganismTaskConfig
 
 
-def _check(name: str, value, allowed) -> None:
-    if not isinstance(value, str) or value not in allowed:
-        raise ValueError(f"unknown {name} {value!r}; choose one of {', '.join(allowed)}")
-
-
-class OrganismGymEnv(gym.Env):
+class OrganismGymEnv(JaxGymEnv):
     """``mbptt/Organism-v0``: kwargs ``body`` ("analytic" | "mjx"), ``task``
     ("fixed" | "poe"), ``memory`` (one of memory.CELLS), ``memory_nodes`` (m,
     default 20), ``action_scale`` (default 5)."""
 
-    metadata = {"render_modes": []}
-
     def __init__(self, body: str = "analytic", task: str = "poe", memory: str = "mgu", memory_nodes: int = 20,
                  action_scale: float = 5.0):
-        _check("body", body, BODIES)
-        _check("task", task, TASKS)
-        _check("memory", memory, tuple(CELLS))
+        check_choice("body", body, BODIES)
+        check_choice("task", task, TASKS)
+        check_choice("memory", memory, tuple(CELLS))
         if not isinstance(memory_nodes, (int, np.integer)) or memory_nodes < 1:
             raise ValueError(f"memory_nodes must be a positive integer, got {memory_nodes!r}")
         if not (isinstance(action_scale, (int, float)) and np.isfinite(action_scale) and action_scale > 0):
             raise ValueError(f"action_scale must be a positive number, got {action_scale!r}")
         self.config = OrganismConfig(body=body, task=OrganismTaskConfig(task=task), memory=memory,
                                      memory_nodes=int(memory_nodes))
-        self.jax_env = make_env(self.config)
+        jax_env = make_env(self.config)
         self.action_scale = float(action_scale)
-        self.horizon = self.jax_env.horizon
-        self.observation_space = gym.spaces.Box(-np.inf, np.inf, (self.jax_env.obs_size,), np.float32)
-        self.action_space = gym.spaces.Box(-1.0, 1.0, (self.jax_env.action_size,), np.float32)
-        self._reset = jax.jit(self.jax_env.reset)
-        self._step = jax.jit(self._step_and_read)
-        self._key = None
-        self._state = None
-        self._batched = None
+        self._wrap(jax_env, gym.spaces.Box(-np.inf, np.inf, (jax_env.obs_size,), np.float32),
+                   gym.spaces.Box(-1.0, 1.0, (jax_env.action_size,), np.float32))
 
     def to_jax_action(self, action: jax.Array) -> jax.Array:
         """The JAX env's action for the gymnasium action `action` (clipped to the box, scaled)."""
         return self.action_scale * jnp.clip(action, -1.0, 1.0)
 
-    def _step_and_read(self, state, action):
-        """One step and what the host reads of it, in one compiled call (one transfer)."""
-        state = self.jax_env.step(state, self.to_jax_action(action))
-        return state, (state.obs.astype(jnp.float32), state.reward, state.done, state.t)
-
-    def reset(self, *, seed: int | None = None, options: dict | None = None):
-        super().reset(seed=seed)
-        if seed is not None or self._key is None:
-            s = int(seed) if seed is not None else int(self.np_random.integers(2**31))
-            self._key = jax.random.key(s)
-        self._key, key = jax.random.split(self._key)
-        self._state = self._reset(key)
-        return np.asarray(self._state.obs, np.float32), {"t": 0}
-
-    def step(self, action):
-        if self._state is None:
-            raise RuntimeError("call reset() before step()")
-        action = np.asarray(action, np.float32)
-        if action.shape != self.action_space.shape:
-            raise ValueError(f"action must have shape {self.action_space.shape}, got {action.shape}")
-        self._state, out = self._step(self._state, action)
-        obs, reward, done, t = jax.device_get(out)
-        return obs, float(reward), False, bool(done), {"t": int(t)}
-
     def validation_returns(self, act: Callable[[np.ndarray], np.ndarray], seed: int, episodes: int) -> np.ndarray:
         """(episodes,) returns of the frozen batched policy `act` ((N, obs) -> (N, action) in
         [-1, 1]) on the fixed set the BPTT trainer validates on: ``vmap(env.reset)`` of
         ``split(key(seed), episodes)`` (learn.train.make_train's fixed_set), horizon steps."""
-        if self._batched is None:  # compiled once per env (per batch size), not per evaluation
-            env = self.jax_env
-            self._batched = (jax.jit(jax.vmap(env.reset)),
-                             jax.jit(jax.vmap(lambda s, a: env.step(s, self.to_jax_action(a)))))
-        reset, step = self._batched
-        states = reset(jax.random.split(jax.random.key(seed), episodes))
-        total = np.zeros(episodes)
-        for _ in range(self.horizon):
-            a = np.asarray(act(np.asarray(states.obs, np.float32)), np.float32)
-            states = step(states, jnp.asarray(a))
-            total += np.asarray(states.reward, np.float64)
-        return total
+        return self.frozen_rollout(act, seed, episodes)[1]

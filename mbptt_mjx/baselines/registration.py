@@ -18,6 +18,7 @@ from gymnasium.envs.registration import register, registry
 ENVS = {
     "mbptt/Maze-v0": "mbptt_mjx.baselines.maze_gym:MazeGymEnv",
     "mbptt/Organism-v0": "mbptt_mjx.baselines.organism_gym:OrganismGymEnv",
+    "mbptt/Bicycle-v0": "mbptt_mjx.baselines.bicycle_gym:BicycleGymEnv",
 }
 
 
@@ -26,5 +27,5 @@ def register_envs() -> None:
     for env_id, entry_point in ENVS.items():
         if env_id not in registry:
             # The episode length is the env's own (500 maze steps, the organism's
-            # horizon): no TimeLimit wrapper on top.
+            # and the bicycle's horizons): no TimeLimit wrapper on top.
             register(id=env_id, entry_point=entry_point)

@@ -145,16 +145,22 @@ def evaluate(env: BicycleEnv, policy: Any, params: Any, keys: jax.Array, steps: 
     def one(key):
         s0 = env.reset(key)
         final, traj = rollout(env, policy, params, s0, steps)
-        bike = env.body.bike(final.body)
-        d_end = jnp.sqrt(jnp.sum((final.task.goal - bike.front) ** 2))
-        ridden = env.params.v * steps * env.params.dt
-        return dict(balanced=final.task.balanced,
-                    progress_ratio=jnp.minimum((final.task.start_distance - d_end) / ridden, 1.0),
-                    reached=final.task.reached, survival=survival(traj), final_distance=d_end,
-                    upright_steps=final.task.upright_steps,
-                    **{"return": jnp.sum(traj.reward)}, tanh_return=final.task.tanh_return)
+        return ride_outcomes(env, final, jnp.sum(traj.reward), survival(traj), steps)
 
     return jax.vmap(one)(keys)
+
+
+def ride_outcomes(env: BicycleEnv, final: Any, ride_return: Any, survival_steps: Any, steps: int) -> dict:
+    """:func:`evaluate`'s outcomes of one ride of `steps` steps that ended in state `final`, earned
+    `ride_return` and lasted `survival_steps` steps."""
+    bike = env.body.bike(final.body)
+    d_end = jnp.sqrt(jnp.sum((final.task.goal - bike.front) ** 2))
+    ridden = env.params.v * steps * env.params.dt
+    return dict(balanced=final.task.balanced,
+                progress_ratio=jnp.minimum((final.task.start_distance - d_end) / ridden, 1.0),
+                reached=final.task.reached, survival=survival_steps, final_distance=d_end,
+                upright_steps=final.task.upright_steps,
+                **{"return": ride_return}, tanh_return=final.task.tanh_return)
 
 
 def summarise(outcomes: dict) -> dict:
