@@ -72,6 +72,42 @@ def test_organism_train_json_is_the_metrics_and_the_validation_of_the_saved_para
     assert np.all(np.asarray(printed["per_seed_final_validation_reward"]) > before + 0.3), before
 
 
+def test_init_from_starts_every_seed_from_the_checkpoints_actor_on_another_horizon(tmp_path, capsys):
+    """--init-from: a run on 30-step rides starts both its seeds from a 20-step run's actor. With a
+    learning rate of 1e-12 nothing moves, so each seed's first validation is the source actor's
+    return on the new run's validation rides, and both seeds are equal; the source is recorded; a
+    different actor is refused, naming both."""
+    src, new = tmp_path / "src", tmp_path / "new"
+    common = ["bicycle", "train", "--body", "analytic", "--batch-size", "4", "--val-episodes", "4",
+              "--eval-every", "1", "--no-progress"]
+    code, _, err = run_cli(capsys, *common, "--iterations", "2", "--steps", "20", "--lr", "0.05", "--out", src)
+    assert code == 0, err
+    code, _, err = run_cli(capsys, *common, "--iterations", "1", "--steps", "30", "--optimizer", "sgd", "--lr",
+                           "1e-12", "--seeds", "2", "--init-from", src, "--out", new)
+    assert code == 0, err
+    _, src_ts, _ = _trainer_and_state(src, "bicycle")
+    trainer, ts, meta = _trainer_and_state(new, "bicycle")
+    actor = jax.tree_util.tree_map(lambda x: x[0], src_ts.params)
+    for k in range(2):
+        np.testing.assert_allclose(np.asarray(jax.tree_util.tree_leaves(ts.params)[0][k]),
+                                   np.asarray(jax.tree_util.tree_leaves(actor)[0]), atol=1e-9)
+    stacked = jax.tree_util.tree_map(lambda x: jnp.stack([x, x]), actor)
+    expected = np.asarray(trainer.evaluate(stacked, trainer.validation_states())[0])
+    first = meta["history"]["validation_reward"][0]
+    np.testing.assert_allclose(first, expected, rtol=1e-9, atol=1e-9)
+    fresh = np.asarray(trainer.evaluate(trainer.init([0, 1]).params, trainer.validation_states())[0])
+    assert not np.allclose(first, fresh, atol=1e-6)  # a run that ignored --init-from would score this
+    assert meta["init_from"]["iteration"] == 2 and meta["init_from"]["config"]["task"]["horizon"] == 20
+    code, _, err = run_cli(capsys, "organism", "train", *FAST, "--iterations", "1", "--init-from", src,
+                           "--out", tmp_path / "org")
+    assert code == 2 and "is a 'bicycle' run, not an organism run" in err
+    code, _, err = run_cli(capsys, "organism", "train", *FAST, "--iterations", "1", "--out", tmp_path / "o6")
+    assert code == 0, err
+    code, _, err = run_cli(capsys, "organism", "train", *FAST, "--hidden", "8", "--iterations", "1",
+                           "--init-from", tmp_path / "o6", "--out", tmp_path / "o8")
+    assert code == 2 and "--init-from" in err and "'hidden': (6,)" in err and "'hidden': (8,)" in err, err
+
+
 def test_bicycle_train_and_eval_json_values(tmp_path, capsys):
     """Catches a bicycle eval that summarises the wrong rides or fields (e.g.
     progress over the wrong distance, a fraction over seeds instead of rides):

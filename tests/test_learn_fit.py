@@ -116,3 +116,29 @@ def test_where_seeds_picks_every_leaf_per_seed_and_floats_only_on_request():
     floats = where_seeds(mask, a, b, floats_only=True)
     np.testing.assert_array_equal(floats["f"], got["f"])
     np.testing.assert_array_equal(floats["i"], [-1, -2, -3])
+
+
+def test_start_from_gives_every_seed_the_parameters_and_a_fresh_optimizer_and_refuses_another_actor():
+    """start_from (behind --init-from): every seed gets the given parameters, Adam's moments and
+    count start again at zero (the moments of the old run would push the new one), the seeds'
+    keys are kept (their batches still differ); another structure or shape is a ValueError."""
+    import optax
+
+    from mbptt_mjx.learn.train import TrainState, start_from
+
+    opt = optax.adam(1e-3)
+    params = {"w": jnp.ones((2, 3, 4)), "b": jnp.ones((2, 4))}
+    used = jax.vmap(opt.init)(params)
+    used = jax.tree_util.tree_map(lambda x: x + 5 if jnp.issubdtype(x.dtype, jnp.floating) else x + 7, used)
+    ts = TrainState(params, used, jnp.asarray([[1, 2], [3, 4]], jnp.uint32))
+    new = {"w": jnp.arange(12.0).reshape(3, 4), "b": -jnp.ones(4)}
+    out = start_from(opt, ts, new)
+    for k in range(2):
+        assert _same(_seed(out.params, k), new)
+    fresh = jax.vmap(opt.init)(out.params)
+    assert _same(out.opt_state, fresh) and not _same(out.opt_state, used)
+    assert np.array_equal(out.key, ts.key)
+    with pytest.raises(ValueError, match=r"\['w'\] has shape \(4, 3\), this actor's \(3, 4\)"):
+        start_from(opt, ts, {"w": jnp.ones((4, 3)), "b": jnp.ones(4)})
+    with pytest.raises(ValueError, match="structure differs"):
+        start_from(opt, ts, {"w": jnp.ones((3, 4))})

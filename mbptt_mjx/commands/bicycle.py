@@ -215,7 +215,7 @@ def cmd_train(args: argparse.Namespace) -> int:
     except ValueError as e:
         raise CLIError(str(e)) from None
     train = common.make_train(env, exp.actor, cfg, devices=args.devices)
-    meta = {"experiment": "bicycle", "config": exp.to_json()}
+    start, meta = common.start_params(args, rebuild, exp.actor, {"experiment": "bicycle", "config": exp.to_json()})
     tk = exp.task
     with common.run_folder(args.out, resume=args.resume) as out:
         meta = common.resume_meta(out, args, meta, train, seeds,
@@ -224,7 +224,7 @@ def cmd_train(args: argparse.Namespace) -> int:
                    f"tanh {tk.tanh}, terminate {tk.terminate}, seeds {seeds}, {cfg.iterations} iterations "
                    f"x {cfg.batch_size} rides x {tk.horizon} steps -> {out}")
         ts, hist, metrics = common.fit_run(train, seeds, out, meta, resume=args.resume,
-                                           progress=not args.no_progress, precompile=args.precompile)
+                                           progress=not args.no_progress, precompile=args.precompile, start=start)
     common.log(f"final validation return {metrics['final_validation_reward']:.3f} "
                f"(per seed {[round(x, 3) for x in metrics['per_seed_final_validation_reward']]})")
     if args.json:

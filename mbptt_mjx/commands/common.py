@@ -47,6 +47,10 @@ def add_train_options(p: argparse.ArgumentParser, *, default_out: str) -> None:
     g.add_argument("--seed", type=seed, default=0, help="first seed; seeds are S .. S+K-1 (S+K-1 < 2**63)")
     g.add_argument("--out", default=default_out, help="run folder for metrics, checkpoints, figures")
     g.add_argument("--resume", action="store_true", help="continue from the run folder's latest checkpoint")
+    g.add_argument("--init-from", metavar="CHECKPOINT",
+                   help="start every seed from this checkpoint's first seed's actor (a file or run folder of the "
+                        "same command and actor, any body or horizon) with a fresh optimizer, instead of the "
+                        "actor's initialisation: a curriculum, or a controller trained on another body fine-tuned")
     g.add_argument("--no-progress", action="store_true", help="no progress bar")
     g.add_argument("--precompile", action="store_true",
                    help="compile the first chunk and the validation pass ahead of time on background threads "
@@ -231,8 +235,30 @@ def metrics_from_history(hist: Any) -> dict:
     }
 
 
+def start_params(args: argparse.Namespace, rebuild: Callable[[dict], Any], actor: Any,
+                 meta: dict) -> tuple[Any, dict]:
+    """(one seed's actor parameters of --init-from, `meta` with them recorded as "init_from"), or
+    (None, `meta`) without the option. `rebuild` is the command's; the checkpoint must be of the same
+    command and `actor`."""
+    if not getattr(args, "init_from", None):
+        return None, meta
+    import jax
+
+    from mbptt_mjx import checkpoint as ckpt
+
+    train, ts, source = load_checkpoint(args.init_from, rebuild)
+    if train.actor != actor:
+        raise CLIError(f"--init-from {args.init_from}: its actor {dataclasses.asdict(train.actor)} is not this "
+                       f"run's {dataclasses.asdict(actor)}")
+    params = jax.tree_util.tree_map(lambda x: x[0], ts.params)
+    where = ckpt.resolve(args.init_from)
+    return params, dict(meta, init_from={"checkpoint": str(where), "iteration": source["iteration"],
+                                         "seed": int(source["seeds"][0]), "config": source.get("config")})
+
+
 def fit_run(train: Any, seeds: list[int], out_dir: Path, meta: dict, *, resume: bool,
-            progress: bool, precompile: bool = False, extra_metrics: Callable[[], dict] | None = None) -> tuple[Any, Any, dict]:
+            progress: bool, precompile: bool = False, extra_metrics: Callable[[], dict] | None = None,
+            start: Any = None) -> tuple[Any, Any, dict]:
     """Train with checkpoints and a metrics.json rewritten atomically after each
     chunk; every failure (NaN, a checkpoint that cannot be read or written, a
     full disk) becomes one CLIError line."""
@@ -244,7 +270,7 @@ def fit_run(train: Any, seeds: list[int], out_dir: Path, meta: dict, *, resume: 
 
     try:
         ts, hist = fit(train, seeds, out_dir=out_dir, meta=meta, resume=resume, progress=progress, hooks=[write],
-                       precompile=precompile)
+                       precompile=precompile, start_params=start)
         metrics = dict(metrics_from_history(hist), **meta)
         if extra_metrics is not None:
             metrics.update(extra_metrics())

@@ -94,14 +94,14 @@ def cmd_train(args: argparse.Namespace) -> int:
     seeds = common.train_seeds(args)
     common.init_distributed(args)
     train = common.make_train(make_env(exp), exp.actor, cfg, devices=args.devices)
-    meta = {"experiment": "organism", "config": exp.to_json()}
+    start, meta = common.start_params(args, rebuild, exp.actor, {"experiment": "organism", "config": exp.to_json()})
     with common.run_folder(args.out, resume=args.resume) as out:
         meta = common.resume_meta(out, args, meta, train, seeds,
                                   normalise=lambda c: OrganismConfig.from_json(c).to_json())
         common.log(f"training {exp.body} organism, task {exp.task.task}, memory {exp.memory} "
                    f"(m={exp.memory_nodes}), seeds {seeds}, {cfg.iterations} iterations -> {out}")
         ts, hist, metrics = common.fit_run(train, seeds, out, meta, resume=args.resume,
-                                           progress=not args.no_progress, precompile=args.precompile)
+                                           progress=not args.no_progress, precompile=args.precompile, start=start)
         if not args.no_figures:
             try:
                 write_figures(train, ts, hist, exp, out)

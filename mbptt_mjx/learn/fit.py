@@ -22,7 +22,7 @@ import numpy as np
 
 from mbptt_mjx import checkpoint as ckpt
 from mbptt_mjx.env import State
-from mbptt_mjx.learn.train import GuardState, Train, TrainState, guard_init, guard_update
+from mbptt_mjx.learn.train import GuardState, Train, TrainState, guard_init, guard_update, start_from
 
 Hook = Callable[[int, TrainState, "History"], "bool | None"]  # True: stop after this chunk
 
@@ -85,12 +85,16 @@ def fit(
     hooks: Sequence[Hook] = (),
     progress: bool = True,
     precompile: bool = False,
+    start_params: Any = None,
 ) -> tuple[TrainState, History]:
     """Train all `seeds` for cfg.iterations; checkpoint every chunk into `out_dir`.
 
     `meta` is stored in each checkpoint (what is needed to rebuild the run);
     `resume` continues from `out_dir`'s newest intact checkpoint (newer corrupt
     ones are renamed *.corrupt), to the same result as an uninterrupted run.
+    `start_params` (one seed's parameters): a fresh run starts every seed from them, with a fresh
+    optimizer state (:func:`~mbptt_mjx.learn.train.start_from`); a resumed run ignores them (its
+    checkpoint holds where it is).
     `precompile` (opt-in; the time-to-target benchmark uses it): compile the
     first chunk and the validation pass of a fresh run ahead of time, on
     background threads (see :class:`_Precompiled`). On the 2-core CPU it does
@@ -105,6 +109,8 @@ def fit(
     pre = (_Precompiled(train, len(seeds))
            if precompile and path is None and train.mesh.devices.size == 1 else None)
     ts, hist, it, arrays, info = train.init(seeds), History(), 0, {}, {}
+    if start_params is not None and path is None:
+        ts = start_from(train.optimizer, ts, start_params)
     start = time.perf_counter()
     if path is not None:
         arrays, info = ckpt.read(path)  # read and verified once; state and guard come from it

@@ -51,6 +51,23 @@ class TrainState(NamedTuple):
     key: jax.Array  # (2,) uint32 raw key data, so checkpoints stay plain arrays
 
 
+def start_from(optimizer: optax.GradientTransformation, ts: TrainState, params: Any) -> TrainState:
+    """The seed-stacked `ts` with `params` (one seed's, the same structure and shapes as a seed's
+    parameters) as every seed's parameters and a fresh optimizer state for them; the seeds' keys are
+    kept, so their batches still differ. A run that starts from parameters trained elsewhere (another
+    horizon, another body) instead of its initialisation. ValueError naming the first mismatch."""
+    ref = jax.tree_util.tree_map(lambda x: x[0], ts.params)
+    if jax.tree_util.tree_structure(params) != jax.tree_util.tree_structure(ref):
+        raise ValueError("the parameters to start from are not this actor's (their structure differs)")
+    for (path, new), old in zip(jax.tree_util.tree_leaves_with_path(params), jax.tree_util.tree_leaves(ref)):
+        if np.shape(new) != np.shape(old):
+            raise ValueError(f"the parameters to start from are not this actor's: {jax.tree_util.keystr(path)} "
+                             f"has shape {np.shape(new)}, this actor's {np.shape(old)}")
+    stacked = jax.tree_util.tree_map(lambda new, old: jnp.broadcast_to(jnp.asarray(new, old.dtype), old.shape),
+                                     params, ts.params)
+    return TrainState(stacked, jax.vmap(optimizer.init)(stacked), ts.key)
+
+
 class Train(NamedTuple):
     """The pure pieces of one BPTT set-up (built by :func:`make_train`).
 
