@@ -6,6 +6,8 @@ Each field's trailing comment is its ``--help`` text (commands/options.py).
 from __future__ import annotations
 
 import dataclasses
+import math
+import numbers
 
 from mbptt_mjx.maze.mazes import MAZES
 
@@ -17,6 +19,25 @@ ORGANISM_TASKS = ("fixed", "poe")
 ORGANISM_BODIES = ("analytic", "mjx")
 OFF_POLICY = ("sac", "ddpg", "td3")
 CELL_NAMES = ("none", "identity", "mgu", "gru", "lstm", "caru")  # memory.CELLS (a test checks), without importing JAX
+
+
+def check_choice(name: str, value, allowed) -> None:
+    """ValueError naming `value` and the `allowed` ones unless `value` is one of them."""
+    if not isinstance(value, str) or value not in allowed:
+        raise ValueError(f"unknown {name} {value!r}; choose one of {', '.join(allowed)}")
+
+
+def check_organism_kwargs(body, task, memory, memory_nodes, action_scale) -> None:
+    """The organism envs' kwargs (gymnasium ``mbptt/Organism-v0`` and the Brax adapter):
+    a ValueError that names the bad value and what is allowed."""
+    check_choice("body", body, ORGANISM_BODIES)
+    check_choice("task", task, ORGANISM_TASKS)
+    check_choice("memory", memory, CELL_NAMES)
+    if isinstance(memory_nodes, bool) or not isinstance(memory_nodes, numbers.Integral) or memory_nodes < 1:
+        raise ValueError(f"memory_nodes must be a positive integer, got {memory_nodes!r}")
+    if (isinstance(action_scale, bool) or not isinstance(action_scale, numbers.Real)
+            or not math.isfinite(action_scale) or action_scale <= 0):
+        raise ValueError(f"action_scale must be a positive number, got {action_scale!r}")
 
 
 @dataclasses.dataclass(frozen=True)

@@ -31,14 +31,9 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from mbptt_mjx.experiments.organism import BODIES, OrganismConfig, make_env
-from mbptt_mjx.memory import CELLS
-from mbptt_mjx.tasks.organism import TASKS, OrganismTaskConfig
-
-
-def _check(name: str, value, allowed) -> None:
-    if not isinstance(value, str) or value not in allowed:
-        raise ValueError(f"unknown {name} {value!r}; choose one of {', '.join(allowed)}")
+from mbptt_mjx.baselines.config import check_organism_kwargs
+from mbptt_mjx.experiments.organism import OrganismConfig, make_env
+from mbptt_mjx.tasks.organism import OrganismTaskConfig
 
 
 class OrganismGymEnv(gym.Env):
@@ -50,13 +45,7 @@ class OrganismGymEnv(gym.Env):
 
     def __init__(self, body: str = "analytic", task: str = "poe", memory: str = "mgu", memory_nodes: int = 20,
                  action_scale: float = 5.0):
-        _check("body", body, BODIES)
-        _check("task", task, TASKS)
-        _check("memory", memory, tuple(CELLS))
-        if not isinstance(memory_nodes, (int, np.integer)) or memory_nodes < 1:
-            raise ValueError(f"memory_nodes must be a positive integer, got {memory_nodes!r}")
-        if not (isinstance(action_scale, (int, float)) and np.isfinite(action_scale) and action_scale > 0):
-            raise ValueError(f"action_scale must be a positive number, got {action_scale!r}")
+        check_organism_kwargs(body, task, memory, memory_nodes, action_scale)
         self.config = OrganismConfig(body=body, task=OrganismTaskConfig(task=task), memory=memory,
                                      memory_nodes=int(memory_nodes))
         self.jax_env = make_env(self.config)
