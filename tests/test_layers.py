@@ -2,9 +2,10 @@
 
 bodies -> (env) ; tasks -> bodies, env ; learn -> env, policy, checkpoint (no task, no
 experiment) ; maze -> no JAX ; nothing outside commands/ and cli.py imports a command ;
-gymnasium, stable-baselines3 and torch only inside baselines/ (the package's __init__
-imports baselines.registration, and only when gymnasium is installed) ; baselines.config
-(the CLI's options) imports none of them and no JAX.
+gymnasium, stable-baselines3, torch, brax and flax only inside baselines/ (the package's
+__init__ imports baselines.registration, and only when gymnasium is installed) ; brax only in
+the Brax adapter and the Brax comparison ; baselines.config (the CLI's options) imports none
+of them and no JAX.
 Imports inside functions count too (the static AST is read, not what happens to load).
 """
 
@@ -51,7 +52,8 @@ RULES = {  # layer -> project modules it may import (besides itself)
     "baselines": ("env", "memory", "maze", "tasks", "bodies", "experiments", "policy", "learn", "checkpoint",
                   "run_folder"),  # adapters of the envs, scored by our evaluations; never a command
 }
-EXTRAS = ("gymnasium", "stable_baselines3", "torch")  # the optional extra `baselines`
+EXTRAS = ("gymnasium", "stable_baselines3", "torch",  # the optional extra `baselines`
+          "brax", "flax")  # the optional extra `brax`
 
 
 @pytest.mark.parametrize("layer", sorted(RULES))
@@ -95,7 +97,7 @@ def _extra(mod: str) -> bool:
     return any(mod == x or mod.startswith(x + ".") for x in EXTRAS)
 
 
-def test_only_the_baselines_import_gymnasium_sb3_or_torch():
+def test_only_the_baselines_import_the_optional_extras():
     for name, path in ALL.items():
         if inside(name, "baselines"):
             continue
@@ -112,3 +114,18 @@ def test_the_baseline_settings_and_the_maze_adapter_load_no_jax_or_torch():
         imp = imports(ALL[name], name)
         assert not {m for m in imp if m.split(".")[0] in ("jax", "torch", "stable_baselines3")}, name
     assert not {m for m in imports(ALL["mbptt_mjx.baselines.config"], "mbptt_mjx.baselines.config") if _extra(m)}
+
+
+BRAX_MODULES = ("mbptt_mjx.baselines.brax_env", "mbptt_mjx.baselines.brax_compare")
+
+
+def test_only_the_brax_adapter_and_comparison_import_brax():
+    users = {name for name, path in ALL.items()
+             if any(m.split(".")[0] in ("brax", "flax") for m in imports(path, name))}
+    assert users == set(BRAX_MODULES), users
+    # the shim is plain JAX (its tests run without Brax); the comparison loads Brax only inside functions
+    assert not {m for m in imports(ALL["mbptt_mjx.baselines.jax_compat"], "x") if m.split(".")[0] in ("brax", "flax")}
+    top = ast.parse(ALL["mbptt_mjx.baselines.brax_compare"].read_text()).body
+    top_level = {a.name if isinstance(n, ast.Import) else n.module for n in top
+                 if isinstance(n, (ast.Import, ast.ImportFrom)) for a in getattr(n, "names", [])}
+    assert not {m for m in top_level if m and m.split(".")[0] in ("brax", "flax", "jax")}, top_level

@@ -10,7 +10,14 @@
 - :mod:`.sb3`: Stable-Baselines3 agents trained on them and scored with the
   project's own evaluations (the organism's fixed validation set, the maze's
   frozen-policy tour).
+- :mod:`.brax_env`: the organism as a Brax ``envs.Env`` (memory cell inside,
+  actions x5, a fresh food pile every episode, our validation set for Brax's
+  evaluator); :mod:`.jax_compat`: the ``jax.device_put_replicated`` shim that
+  Brax's trainers need on JAX 0.10 (plain JAX).
+- :mod:`.brax_compare`: Brax APG and PPO beside our BPTT on the POE task, time
+  and environment steps to validation rewards (scripts/compare_brax.py).
 
-The core package never imports gymnasium, stable-baselines3 or torch
-(tests/test_layers.py); they come with the optional extra ``baselines``.
+The core package never imports gymnasium, stable-baselines3, torch, brax or
+flax (tests/test_layers.py); they come with the optional extras ``baselines``
+and ``brax``.
 """

@@ -97,3 +97,57 @@ class BaselineConfig:
     def label(self) -> str:
         where = self.maze if self.env == "maze" else f"{self.task}-{self.body}"
         return f"{self.env}-{where}-{self.memory_name}-{self.algo}"
+
+
+COMPARE_LEARNERS = ("bptt", "apg", "ppo")  # scripts/compare_brax.py: our BPTT, Brax APG, Brax PPO
+
+
+@dataclasses.dataclass(frozen=True)
+class BraxCompareConfig:
+    """scripts/compare_brax.py: Brax APG and PPO beside our BPTT on the POE task (MGU memory), each
+    scored on the BPTT trainer's fixed validation set. Times run from each trainer's start
+    (env construction and compiles included; validations excluded, and reported apart)."""
+
+    body: str = dataclasses.field(default="mjx", metadata={"choices": ORGANISM_BODIES})  # organism body: the MJX point mass (mjx.step) or the thesis's kinematics
+    seed: int = 0  # seed of every learner (parameters, batches)
+    budget_s: float = 600.0  # per learner: stop at the first validation after this many seconds of training (compile included, validations excluded)
+    stop_at_last_target: bool = True  # stop a learner at the first validation that reaches the highest target
+    val_episodes: int = 10_000  # episodes of the fixed validation set (seed 20231, the BPTT trainer's)
+    action_scale: float = 5.0  # Brax: the env multiplies the policy's actions in [-1, 1] by this
+    bptt_eval_every: int = 10  # BPTT: iterations between validations (its default chunk is 250)
+    apg_envs: int = 300  # APG: parallel envs (trajectories per update)
+    apg_horizon: int = 60  # APG: steps per gradient window (two 30-step episodes, auto-reset between)
+    apg_lr: float = 3e-3  # APG: initial learning rate
+    apg_decay: float = 0.9998  # APG: learning-rate decay per update (Brax's exponential schedule; Brax's default 0.997)
+    apg_updates: int = 20_000  # APG: policy updates at most
+    apg_eval_every: int = 100  # APG: updates between validations
+    apg_hidden: int = 20  # APG: tanh units of the actor's one hidden layer (lecun-uniform init, no LayerNorm)
+    ppo_envs: int = 256  # PPO: parallel envs
+    ppo_steps: int = 30_000_000  # PPO: environment steps at most
+    ppo_eval_every: int = 1_000_000  # PPO: environment steps between validations
+    ppo_lr: float = 3e-4  # PPO: learning rate (Adam)
+    ppo_hidden: int = 64  # PPO: units of each of the two hidden layers of the policy and the value networks
+    ppo_unroll: int = 10  # PPO: steps per unroll
+    ppo_minibatches: int = 8  # PPO: minibatches per batch
+    ppo_batch: int = 256  # PPO: unrolls per minibatch
+    ppo_epochs: int = 4  # PPO: passes over each batch
+    ppo_entropy: float = 1e-2  # PPO: entropy bonus
+    ppo_discount: float = 0.97  # PPO: discount (an episode is 30 steps)
+
+    def __post_init__(self):
+        check_choice("body", self.body, ORGANISM_BODIES)
+        for f in dataclasses.fields(self):
+            v, name = getattr(self, f.name), f.name.replace("_", "-")
+            low = 0 if f.name == "seed" else 1
+            if f.type == "int" and (isinstance(v, bool) or not isinstance(v, numbers.Integral) or v < low):
+                raise ValueError(f"{name} must be {'an integer >= 0' if low == 0 else 'a positive integer'}, got {v!r}")
+            if f.type == "float" and (isinstance(v, bool) or not isinstance(v, numbers.Real)
+                                      or not math.isfinite(v) or v <= 0):
+                raise ValueError(f"{name} must be a positive number, got {v!r}")
+        if not self.apg_decay <= 1:
+            raise ValueError(f"apg-decay must be in (0, 1], got {self.apg_decay!r}")
+        if not self.ppo_discount <= 1:
+            raise ValueError(f"ppo-discount must be in (0, 1], got {self.ppo_discount!r}")
+        if (self.ppo_batch * self.ppo_minibatches) % self.ppo_envs:
+            raise ValueError(f"ppo-batch x ppo-minibatches ({self.ppo_batch} x {self.ppo_minibatches}) must be a "
+                             f"multiple of ppo-envs ({self.ppo_envs}): Brax's PPO collects whole unrolls of every env")
