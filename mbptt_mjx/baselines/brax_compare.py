@@ -242,8 +242,9 @@ def machine() -> dict[str, Any]:
 
     from mbptt_mjx.baselines.sb3 import machine as cpu_machine
 
-    d = jax.devices()[0]
-    return {**cpu_machine(), "device": f"{d.platform} ({d.device_kind})", "jax_devices": jax.device_count()}
+    d, cpu = jax.devices()[0], cpu_machine()
+    device = f"cpu ({cpu['cpu_count']} cores, {cpu['cpu']})" if d.platform == "cpu" else f"{d.platform} ({d.device_kind})"
+    return {**cpu, "device": device, "jax_devices": jax.device_count()}
 
 
 def versions() -> dict[str, str]:
