@@ -268,6 +268,38 @@ def baselines_organism_table() -> str:
     return "\n".join(lines)
 
 
+BRAX_LEARNERS = {"bptt": "BPTT (ours)", "apg": "Brax APG", "ppo": "Brax PPO"}
+
+
+def brax_compare_table() -> str:
+    """Brax APG and PPO beside our BPTT (scripts/compare_brax.py, assets/baselines/compare_brax_*.json)."""
+    files = sorted((ASSETS / "baselines").glob("compare_brax_*.json"))
+    runs = [(p, json.loads(p.read_text())) for p in files]
+    targets = sorted({t for _, r in runs for t in r["targets"]})
+    bodies = sorted({"MJX" if r["body"] == "mjx" else r["body"] for _, r in runs})
+    lines = ["| learner | machine (load) | " + " | ".join(f"to {t:g}: time, env steps" for t in targets)
+             + " | best (env steps) | stopped | file |", "|---|---|" + "---|" * len(targets) + "---|---|---|"]
+    for p, r in runs:
+        for name, x in r["learners"].items():
+            cells = []
+            for t in targets:
+                hit = x["reached"].get(f"{t:g}")
+                cells.append("not reached" if hit is None else f"{hit['train_s']:.1f} s, {hit['env_steps'] / 1e6:.1f}M")
+            best = x["best"]
+            load = f"{x['loadavg_start'][0]:.1f}-{x['loadavg_end'][0]:.1f}"
+            m = r["machine"]
+            where = f"{m['cpu_count']}-core CPU" if m["device"].startswith("cpu") else machine(m["device"])
+            lines.append(f"| {BRAX_LEARNERS[name]} | {where} ({load}) | " + " | ".join(cells)
+                         + f" | {best['value']:.2f} ({best['env_steps'] / 1e6:.1f}M) | {x['stopped']} | "
+                         f"`baselines/{p.name}` |")
+    lines += ["", "Time from each learner's start (building its env and every compile included, its validations "
+                  "excluded) to its first validation at or above the target, on the fixed 10,000-episode "
+                  f"validation set (seed 20231); one seed each; POE with MGU memory on the {'/'.join(bodies)} body; load: the "
+                  "machine's 1-minute load average at the learner's start and end (the machine is shared). "
+                  "docs/baselines.md has the settings and what was tried."]
+    return "\n".join(lines)
+
+
 TABLES = {
     "organism": lambda: organism_table("organism/table.json"),
     "organism_mjx": lambda: organism_table("organism_mjx/table.json"),
@@ -280,6 +312,7 @@ TABLES = {
     "render": render_table,
     "baselines_maze": baselines_maze_table,
     "baselines_organism": baselines_organism_table,
+    "baselines_brax": brax_compare_table,
 }
 BLOCK = re.compile(r"(<!-- generated: (\w+) -->\n)(.*?)(<!-- end: \2 -->)", re.S)
 

@@ -18,7 +18,7 @@ def test_readme_tables_equal_the_generated_ones():
     assert r.returncode == 0, r.stderr
     text = (ROOT / "README.md").read_text()
     for name in ("organism", "organism_mjx", "throughput", "time_to_target", "maze", "bicycle", "whipple", "render", "baselines_maze",
-                 "baselines_organism"):
+                 "baselines_organism", "baselines_brax"):
         assert f"<!-- generated: {name} -->" in text, f"README lost its {name} table"
 
 
