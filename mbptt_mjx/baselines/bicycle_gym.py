@@ -34,7 +34,8 @@ import jax
 import jax.numpy as jnp
 import numpy as np
 
-from mbptt_mjx.baselines.jax_gym import JaxGymEnv, check_choice
+from mbptt_mjx.baselines.config import check_choice
+from mbptt_mjx.baselines.jax_gym import JaxGymEnv
 from mbptt_mjx.experiments.bicycle import BODIES, BicycleConfig, check_rides, make_env, ride_outcomes, summarise
 from mbptt_mjx.tasks.bicycle import TERMINATE_AT, BicycleTaskConfig
 

@@ -25,12 +25,6 @@ import jax.numpy as jnp
 import numpy as np
 
 
-def check_choice(name: str, value: Any, allowed) -> None:
-    """ValueError naming `value` and the allowed ones unless `value` is one of `allowed` (strings)."""
-    if not isinstance(value, str) or value not in allowed:
-        raise ValueError(f"unknown {name} {value!r}; choose one of {', '.join(allowed)}")
-
-
 def _host(info: dict) -> dict:
     """The info dict with Python scalars (what gymnasium's users print and compare)."""
     return {k: np.asarray(v).item() for k, v in info.items()}
