@@ -15,6 +15,11 @@ the device; Brax is held to one device).
 
     python scripts/compare_brax.py --out assets/baselines/compare_brax_cpu.json
     python scripts/compare_brax.py --only bptt,apg --budget-s 120 --body analytic
+    python scripts/compare_brax.py --plot assets/baselines/compare_brax_cpu.json   # redraw its plot
+
+With --out X.json the curves are also drawn into X.png (validation return
+against environment steps and against wall-clock time, every learner on one
+plot), after each learner.
 """
 
 from __future__ import annotations
@@ -64,14 +69,60 @@ def parse(argv: list[str] | None = None) -> argparse.Namespace:
                    help="comma-separated validation rewards to time")
     p.add_argument("--out", help="write the result (JSON) to this file, atomically, after each learner")
     p.add_argument("--json", action="store_true", help="print the result as one JSON object on stdout")
+    p.add_argument("--plot", metavar="RESULT_JSON",
+                   help="train nothing: draw RESULT_JSON's curves into the .png beside it, and exit")
     p.add_argument("--no-progress", action="store_true", help="no progress lines on stderr")
     add_field_options(p.add_argument_group("settings (mbptt_mjx.baselines.config.BraxCompareConfig)"),
                       BraxCompareConfig, FIELDS)
     return p.parse_args(argv)
 
 
+LABELS = {"bptt": "BPTT (ours)", "apg": "Brax APG", "ppo": "Brax PPO"}
+
+
+def plot(result: dict, path: Path) -> None:
+    """Every learner's validation curve against environment steps and against wall-clock time
+    (compile included, validation excluded), with the targets and the standing-still return."""
+    import matplotlib
+
+    matplotlib.use("Agg")
+    import matplotlib.pyplot as plt
+
+    fig, axes = plt.subplots(1, 2, figsize=(11, 4))
+    for ax, key, xlabel in ((axes[0], "env_steps", "environment steps"),
+                            (axes[1], "train_s", "wall-clock time from the learner's start (s)")):
+        for name, r in result["learners"].items():
+            c = r["curve"]
+            ax.plot(c[key], c["value"], lw=2 if name == "bptt" else 1.2, label=LABELS.get(name, name))
+        for t in result["targets"]:
+            ax.axhline(t, color="grey", ls=":", lw=0.8)
+        ax.axhline(10.73, color="grey", ls="--", lw=0.8, label="standing still 10.73")
+        ax.set_xscale("log")
+        ax.set_xlabel(xlabel)
+        ax.set_ylabel(f"validation return ({result['metric']['val_episodes']:,} fixed episodes)")
+        ax.grid(alpha=0.3)
+    axes[0].legend()
+    m = result["machine"]
+    where = m["device"] if not m["device"].startswith("cpu") else f"the {m['cpu_count']}-core CPU ({m['cpu']})"
+    seeds = sorted(set(result["seeds"].values()))
+    fig.suptitle(f"POE + {result['memory'].upper()}, {result['body']} body: BPTT and Brax on {where}, "
+                 f"seed{'s' * (len(seeds) > 1)} {', '.join(map(str, seeds))}")
+    fig.tight_layout()
+    fig.savefig(path, dpi=90)
+    plt.close(fig)
+
+
 def main(argv: list[str] | None = None) -> int:
     args = parse(argv)
+    if args.plot:
+        src = Path(args.plot)
+        try:
+            result = json.loads(src.read_text())
+            plot(result, src.with_suffix(".png"))
+        except (OSError, ValueError, KeyError) as e:
+            print(f"compare_brax.py: error: cannot plot {str(src)!r} ({type(e).__name__}: {e})", file=sys.stderr)
+            return 2
+        return 0
     try:
         cfg = BraxCompareConfig(**field_values(args, BraxCompareConfig, FIELDS))
     except ValueError as e:
@@ -92,6 +143,7 @@ def main(argv: list[str] | None = None) -> int:
         result["command"] = command
         if args.out:
             atomic_write_json(args.out, result)
+            plot(result, Path(args.out).with_suffix(".png"))
 
     result = run_compare(cfg, args.only, args.targets, progress=not args.no_progress, on_learner_done=save)
     save(result)
