@@ -31,17 +31,18 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from mbptt_mjx.baselines.config import BaselineConfig  # noqa: E402
+from mbptt_mjx.baselines.config import OFF_POLICY, BaselineConfig  # noqa: E402
+from mbptt_mjx.maze.mazes import MAZES  # noqa: E402
 
 OUT = ROOT / "assets" / "baselines"
 MAZE_STEPS, ORGANISM_OFF_POLICY_STEPS, ORGANISM_ON_POLICY_STEPS = 30_000, 30_000, 90_000
 RUNS = (
     [BaselineConfig(env="maze", algo=a, maze=m, memory=mem, timesteps=MAZE_STEPS, seeds=2, eval_every=5_000)
-     for m in ("small_corridor", "cross") for mem in ("table", "none") for a in ("ppo", "a2c", "dqn")]
+     for m in MAZES for mem in ("table", "none") for a in ("ppo", "a2c", "dqn")]
     + [BaselineConfig(env="organism", algo=a, task=t, memory="none" if t == "fixed" else "mgu", seeds=1,
-                      timesteps=ORGANISM_OFF_POLICY_STEPS if a in ("sac", "td3") else ORGANISM_ON_POLICY_STEPS,
-                      eval_every=3_000 if a in ("sac", "td3") else 9_000)
-       for t in ("fixed", "poe") for a in ("sac", "td3", "ppo")]
+                      timesteps=ORGANISM_OFF_POLICY_STEPS if a in OFF_POLICY else ORGANISM_ON_POLICY_STEPS,
+                      eval_every=3_000 if a in OFF_POLICY else 9_000)
+       for t in ("fixed", "poe") for a in ("sac", "td3", "ddpg", "ppo", "a2c")]
 )
 BPTT_ITERATIONS = {"fixed": 300, "poe": 1500}  # enough to pass every baseline's final score
 BPTT_EVAL_EVERY = 10  # iterations between validations (fixed: 30,000 environment steps; poe: 90,000)
