@@ -198,6 +198,7 @@ def cmd_train(args: argparse.Namespace) -> int:
 
     from mbptt_mjx.experiments.bicycle import BicycleConfig, check_rides, default_train_config, make_env
 
+    common.start_compile_cache(args)
     # every setting is checked (and the model built) before the run folder is touched
     common.init_distributed(args)
     exp = experiment_config(args)

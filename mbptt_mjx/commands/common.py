@@ -51,7 +51,23 @@ def add_train_options(p: argparse.ArgumentParser, *, default_out: str) -> None:
     g.add_argument("--precompile", action="store_true",
                    help="compile the first chunk and the validation pass ahead of time on background threads "
                         "(can shorten a GPU run's start-up; on a 2-core CPU it does not pay)")
+    g.add_argument("--compile-cache", metavar="DIR",
+                   help="keep compiled programs in DIR between runs (JAX's persistent compilation cache; "
+                        "'off': none; default: $MBPTT_COMPILE_CACHE, else ~/.cache/mbptt_mjx/jax)")
     g.add_argument("--json", action="store_true", help="print the final metrics as one JSON object on stdout")
+
+
+def start_compile_cache(args: argparse.Namespace) -> Path | None:
+    """Turn on the persistent compilation cache that --compile-cache names (see
+    mbptt_mjx.compile_cache); call before anything compiles. Returns the folder (None: off)."""
+    from mbptt_mjx import compile_cache
+
+    folder = compile_cache.resolve(getattr(args, "compile_cache", None))
+    try:
+        return compile_cache.enable(folder)
+    except OSError as e:
+        raise CLIError(f"--compile-cache: cannot use {str(folder)!r} ({e.strerror or e}); "
+                       "name another folder or pass --compile-cache off") from None
 
 
 # the TrainConfig fields every `train` command offers (name, type, choices and help: the field's)

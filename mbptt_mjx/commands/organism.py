@@ -88,6 +88,7 @@ def cmd_train(args: argparse.Namespace) -> int:
     from mbptt_mjx.experiments.organism import OrganismConfig, default_train_config, make_env
     from mbptt_mjx.tasks.organism import stand_still_return
 
+    common.start_compile_cache(args)
     # every setting is checked (and the model built) before the run folder is touched
     exp = experiment_config(args)
     cfg = common.train_config(args, default_train_config(exp))
