@@ -55,15 +55,45 @@ def identity_cell() -> MemoryCell:
     return MemoryCell("identity", 1, _zeros, lambda h, u: jnp.tanh(u), _ident)
 
 
+@jax.custom_vjp
+def mgu_update(h: jax.Array, u: jax.Array) -> jax.Array:
+    """h' = tanh(u_in) g + h (1 - g), g = sig(u_g), u = [u_in, u_g] (the MGU's update).
+
+    Its backward is written out (:func:`_mgu_bwd`): BPTT runs it at every step, and
+    JAX's own derivative of these four lines keeps more intermediates per step
+    (the default POE gradient stores 25 arrays per step with it, 20 with this)
+    and is 5-11% slower at batches up to 1,000 on one CPU core, 27% at 10,000
+    (docs/organism.md, "Speed"). Forward and backward are the very operations
+    autodiff runs, so results are bit for bit the same (tests/test_memory.py).
+    Forward-mode differentiation (`jax.jvp`, `jacfwd`) of it is not defined."""
+    return _mgu_fwd(h, u)[0]
+
+
+def _mgu_fwd(h, u):
+    u_in, u_g = _blocks(u, 2)
+    g = sigmoid(u_g)
+    t = jnp.tanh(u_in)
+    return t * g + h * (1.0 - g), (h, t, g)
+
+
+def _mgu_bwd(res, ct):
+    # JAX's own derivative, operation for operation and in its order (so the gradient is
+    # bit for bit autodiff's): logistic' = sig (1 - sig), tanh' applied as w + w tanh
+    # with w = ct (1 - tanh) (jax.lax's jvp rules, transposed); only fewer residuals.
+    h, t, g = res
+    w = (ct * g) * (1.0 - t)
+    du_in = w + w * t
+    du_g = (t * ct - h * ct) * (g * (1.0 - g))
+    return ct * (1.0 - g), jnp.concatenate([du_in, du_g], axis=-1)
+
+
+mgu_update.defvjp(_mgu_fwd, _mgu_bwd)
+
+
 def mgu_cell() -> MemoryCell:
-    """Minimal gated unit, u = [u_in, u_g]: g = sig(u_g), h' = tanh(u_in) g + h (1 - g)."""
-
-    def update(h, u):
-        u_in, u_g = _blocks(u, 2)
-        g = sigmoid(u_g)
-        return jnp.tanh(u_in) * g + h * (1.0 - g)
-
-    return MemoryCell("mgu", 2, _zeros, update, _ident)
+    """Minimal gated unit, u = [u_in, u_g]: g = sig(u_g), h' = tanh(u_in) g + h (1 - g)
+    (:func:`mgu_update`, with its written-out backward)."""
+    return MemoryCell("mgu", 2, _zeros, mgu_update, _ident)
 
 
 def gru_cell() -> MemoryCell:

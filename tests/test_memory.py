@@ -127,3 +127,44 @@ def test_gate_bias_makes_a_fresh_actor_keep_its_memory():
         u = tr.policy(params, s.obs)[2:]
         gates[gb] = float(jnp.mean(jax.nn.sigmoid(u[m:])))
     assert 0.3 < gates[0.0] < 0.7 and gates[3.0] < 0.1, gates
+
+
+def _plain_mgu(h, u):  # the formula as JAX would differentiate it on its own
+    u_in, u_g = u[..., :M], u[..., M:]
+    g = jax.nn.sigmoid(u_g)
+    return jnp.tanh(u_in) * g + h * (1.0 - g)
+
+
+@pytest.mark.parametrize("scale", [0.1, 1.0, 6.0])
+def test_mgu_written_out_backward_is_autodiffs_bit_for_bit(scale):
+    from mbptt_mjx.memory import mgu_update
+
+    k = jax.random.split(jax.random.key(3), 3)
+    h = jnp.tanh(jax.random.normal(k[0], (7, M)))
+    u = scale * jax.random.normal(k[1], (7, 2 * M))
+    ct = jax.random.normal(k[2], (7, M))
+    got, vjp = jax.vjp(jax.vmap(mgu_update), h, u)
+    want, vjp_ref = jax.vjp(jax.vmap(_plain_mgu), h, u)
+    np.testing.assert_array_equal(np.asarray(got), np.asarray(want))  # the same forward operations
+    for a, b in zip(vjp(ct), vjp_ref(ct)):  # autodiff's own operations: bit for bit
+        assert a.shape == b.shape and a.dtype == b.dtype
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    # the gate's and the input's blocks land where the actor's outputs are (u = [u_in, u_g])
+    du = np.asarray(vjp(ct)[1])
+    g = sig(np.asarray(u[:, M:]))
+    np.testing.assert_allclose(du[:, M:], np.asarray(ct) * (np.tanh(np.asarray(u[:, :M])) - np.asarray(h)) * g * (1 - g),
+                               rtol=1e-12)
+
+
+def test_mgu_backward_keeps_float32_inputs_in_float32():
+    from mbptt_mjx.memory import mgu_update
+
+    k = jax.random.split(jax.random.key(5), 2)
+    h = jnp.tanh(jax.random.normal(k[0], (M,), jnp.float32))
+    u = 2.0 * jax.random.normal(k[1], (2 * M,), jnp.float32)
+    loss = lambda f: lambda h, u: jnp.sum(jnp.sin(3.0 * f(h, u)))  # noqa: E731 - a non-uniform cotangent
+    dh, du = jax.jit(jax.grad(loss(mgu_update), argnums=(0, 1)))(h, u)
+    assert dh.dtype == du.dtype == jnp.float32 and du.shape == (2 * M,)
+    ref = jax.jit(jax.grad(loss(_plain_mgu), argnums=(0, 1)))(h, u)
+    np.testing.assert_array_equal(np.asarray(dh), np.asarray(ref[0]))  # float32 too: bit for bit
+    np.testing.assert_array_equal(np.asarray(du), np.asarray(ref[1]))
