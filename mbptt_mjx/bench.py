@@ -119,15 +119,88 @@ def throughput(system: str, body: str, batch: int, *, steps: int | None = None, 
     }
 
 
+def _autodiff_mgu_cell():
+    """The MGU cell as the formula alone, differentiated by JAX itself (no written-out
+    backward): the reference of :func:`mgu_backward_ab`."""
+    import jax
+    import jax.numpy as jnp
+
+    from mbptt_mjx.memory import MemoryCell, _blocks, _ident, _zeros
+
+    def update(h, u):
+        u_in, u_g = _blocks(u, 2)
+        g = jax.nn.sigmoid(u_g)
+        return jnp.tanh(u_in) * g + h * (1.0 - g)
+
+    return MemoryCell("mgu", 2, _zeros, update, _ident)
+
+
+def mgu_backward_ab(batches: Sequence[int], rounds: int = 20, seed: int = 0) -> list[dict]:
+    """Forward and gradient time of the default POE + MGU rollout (analytic body) with the
+    MGU's written-out backward (`memory.mgu_update`, the default) and with JAX's own
+    derivative of the same formula, timed alternately in one process: each of `rounds`
+    rounds times each variant 3 times; the best time of each counts. On a shared
+    machine this compares the two far better than separate processes do. Both must give
+    the same gradient bit for bit (checked: `identical`)."""
+    import jax
+    import jax.numpy as jnp
+    import numpy as np
+
+    from mbptt_mjx.experiments.organism import OrganismConfig, make_body
+    from mbptt_mjx.learn.rollout import episode_return, rollout
+    from mbptt_mjx.memory import with_memory
+    from mbptt_mjx.policy import apply_actor, init_actor
+    from mbptt_mjx.tasks.organism import OrganismEnv
+
+    exp = OrganismConfig()
+    inner = OrganismEnv(make_body("analytic"), exp.task)
+    envs = {"written_out": with_memory(inner, "mgu", exp.memory_nodes),
+            "autodiff": with_memory(inner, _autodiff_mgu_cell(), exp.memory_nodes)}
+    rows = []
+    for batch in batches:
+        fns = {}
+        for name, env in envs.items():
+            k_params, k_states = jax.random.split(jax.random.key(seed))
+            params = init_actor(k_params, exp.actor, env.obs_size, env.action_size)
+            states = jax.vmap(env.reset)(jax.random.split(k_states, batch))
+
+            def mean_return(p, s, env=env):
+                _, traj = jax.vmap(lambda s0: rollout(env, lambda q, o: apply_actor(exp.actor, q, o), p, s0,
+                                                      exp.task.horizon))(s)
+                return jnp.mean(episode_return(traj))
+
+            fwd, grad = jax.jit(mean_return), jax.jit(jax.grad(mean_return))
+            jax.block_until_ready((fwd(params, states), grad(params, states)))
+            fns[name] = (fwd, grad, params, states)
+        g = {k: [np.asarray(x) for x in jax.tree_util.tree_leaves(v[1](v[2], v[3]))] for k, v in fns.items()}
+        identical = all(np.array_equal(a, b) for a, b in zip(g["written_out"], g["autodiff"]))
+        best = {k: [float("inf"), float("inf")] for k in fns}
+        for _ in range(rounds):
+            for k, (fwd, grad, params, states) in fns.items():
+                for i, fn in enumerate((fwd, grad)):
+                    for _ in range(3):
+                        t0 = time.perf_counter()
+                        jax.block_until_ready(fn(params, states))
+                        best[k][i] = min(best[k][i], time.perf_counter() - t0)
+        row = {"batch": batch, "steps": exp.task.horizon, "device": device_name(), "identical": identical,
+               "load_average_1min": os.getloadavg()[0], "affinity_cores": len(os.sched_getaffinity(0))}
+        for k, (tf, tg) in best.items():
+            row[k] = {"forward_ms": tf * 1e3, "grad_ms": tg * 1e3, "grad_over_forward": tg / tf}
+        rows.append(row)
+    return rows
+
+
 def bench_rows(system: str, bodies: Sequence[str], batches: Sequence[int], **kwargs: Any) -> list[dict]:
     """Rows for every body and batch size of `system`."""
     return [throughput(system, b, n, **kwargs) for b in bodies for n in batches]
 
 
-def time_to_target(target: float, body: str, max_seconds: float, overrides: dict | None = None) -> dict:
+def time_to_target(target: float, body: str, max_seconds: float, overrides: dict | None = None,
+                   marks: dict | None = None) -> dict:
     """Seconds from nothing (compile included) until one seed's validation reward >= target
     (POE, MGU, the training defaults). `overrides`: TrainConfig / OrganismConfig fields
-    that replace the defaults."""
+    that replace the defaults. `marks` (a dict) gets `unix`: the wall-clock time at which
+    the target was reached (:func:`time_to_target_process` measures from process start)."""
     from mbptt_mjx.experiments.organism import OrganismConfig, default_train_config, make_env
     from mbptt_mjx.learn.fit import fit, stop_at
     from mbptt_mjx.learn.train import TrainConfig, make_train
@@ -149,6 +222,8 @@ def time_to_target(target: float, body: str, max_seconds: float, overrides: dict
             best.update(value=v, iteration=it)
         if "s" not in reached and v >= target:
             reached.update(s=time.perf_counter() - t0, it=it)
+            if marks is not None:
+                marks["unix"] = time.time()
         return time.perf_counter() - t0 > max_seconds
 
     fit(train, [0], progress=False, hooks=[watch, stop_at(target)], precompile=True)
@@ -157,7 +232,92 @@ def time_to_target(target: float, body: str, max_seconds: float, overrides: dict
             "gave_up_after_s": None if reached else best.get("elapsed_s"),
             "best_validation": best["value"], "best_at_iteration": best["iteration"],
             "last_iteration": best.get("last_iteration"),
-            "validation_episodes": cfg.val_episodes, "eval_every": cfg.eval_every}
+            "validation_episodes": cfg.val_episodes, "eval_every": cfg.eval_every,
+            "load_average_1min": os.getloadavg()[0]}  # a shared machine: other jobs slow it
+
+
+def time_to_target_process(target: float, body: str, max_seconds: float, overrides: dict | None = None,
+                           compile_cache: str | None = None, label: str | None = None) -> dict:
+    """:func:`time_to_target` in a fresh Python process, so that nothing is compiled yet,
+    with JAX's persistent compilation cache in the folder `compile_cache` (None: off;
+    mbptt_mjx.compile_cache). The row adds `process_seconds`: from the launch of that
+    process (interpreter start and imports included) to the validation that reached the
+    target, `process_cpu_seconds`: the CPU time that process used in all (it ends at the
+    target), and `compile_cache`: `label` ("cold": an empty folder, "warm": one a run of
+    the same shapes filled) or None."""
+    import json
+    import subprocess
+    import sys
+
+    code = ("import json, sys, time; from mbptt_mjx import bench, compile_cache; "
+            "compile_cache.enable(sys.argv[1] or None); "
+            "marks = {}; row = bench.time_to_target(float(sys.argv[2]), sys.argv[3], float(sys.argv[4]), "
+            "json.loads(sys.argv[5]), marks=marks); row['reached_at_unix'] = marks.get('unix'); "
+            "print(json.dumps(row))")
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(
+        [os.path.dirname(os.path.dirname(os.path.abspath(__file__))), os.environ.get("PYTHONPATH", "")]))
+    import resource
+
+    cpu0 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    launched = time.time()
+    out = subprocess.run([sys.executable, "-c", code, compile_cache or "", str(target), body, str(max_seconds),
+                          json.dumps(overrides or {})], capture_output=True, text=True, env=env, check=True)
+    cpu1 = resource.getrusage(resource.RUSAGE_CHILDREN)
+    row = json.loads(out.stdout.strip().splitlines()[-1])
+    reached = row.pop("reached_at_unix")
+    row["process_seconds"] = None if reached is None else reached - launched
+    # CPU time of the whole process (every thread; it stops at the target): on a shared
+    # machine far steadier than wall-clock time, which other jobs stretch
+    row["process_cpu_seconds"] = (cpu1.ru_utime - cpu0.ru_utime) + (cpu1.ru_stime - cpu0.ru_stime)
+    row["compile_cache"] = label
+    return row
+
+
+def breakdown(iterations: int = 1500, body: str = "analytic") -> dict:
+    """Where a fresh default POE + MGU run's time goes (one seed, as `mbptt organism train`
+    runs it): the first chunk of `eval_every` iterations (compile included), the first
+    validation and monitor passes (compile included), the rest of the start-up (the
+    seeds' initialisation, drawing the fixed sets: compiles too), then per later chunk
+    the training steps, the validation and monitor passes, and the host's own work
+    (finite check, guard, history). Seconds, from this call."""
+    import jax
+
+    from mbptt_mjx.experiments.organism import OrganismConfig, default_train_config, make_env
+    from mbptt_mjx.learn.fit import fit
+    from mbptt_mjx.learn.train import make_train
+
+    t0 = time.perf_counter()
+    exp = OrganismConfig(body=body)
+    cfg = dataclasses.replace(default_train_config(exp), iterations=iterations)
+    train = make_train(make_env(exp), exp.actor, cfg)
+    spent = {"chunk": 0.0, "evaluate": 0.0}
+
+    def timed(name, fn):
+        def call(*args):
+            t = time.perf_counter()
+            out = jax.block_until_ready(fn(*args))
+            spent[name] += time.perf_counter() - t
+            return out
+        return call
+
+    train = train._replace(chunk=timed("chunk", train.chunk), evaluate=timed("evaluate", train.evaluate))
+    first: dict = {}
+
+    def hook(_it, _ts, _hist):
+        if not first:
+            first.update(t=time.perf_counter() - t0, **spent)
+
+    _, hist = fit(train, [0], progress=False, hooks=[hook])
+    total = time.perf_counter() - t0
+    n = len(hist.iteration) - 1
+    later = total - first["t"]
+    chunk, ev = spent["chunk"] - first["chunk"], spent["evaluate"] - first["evaluate"]
+    return {"body": body, "device": device_name(), "iterations": iterations, "eval_every": cfg.eval_every,
+            "first_chunk_s": first["chunk"], "first_evaluations_s": first["evaluate"],
+            "other_start_up_s": first["t"] - first["chunk"] - first["evaluate"], "to_first_validation_s": first["t"],
+            "later_chunks": n, "per_chunk_train_s": chunk / n, "per_chunk_evaluations_s": ev / n,
+            "per_chunk_host_s": (later - chunk - ev) / n, "total_s": total,
+            "load_average_1min": os.getloadavg()[0], "affinity_cores": len(os.sched_getaffinity(0))}
 
 
 def startup(body: str, precompile: bool, repeats: int = 3) -> dict:

@@ -5,6 +5,12 @@ Sections (``--only a,b``; default all that the machine allows):
 
 * ``organism``: control steps/s forward and with gradients, analytic and MJX
   bodies, at several batch sizes (`mbptt_mjx.bench.throughput`);
+* ``mgu_backward``: the analytic organism's forward and gradient time with the MGU's
+  written-out backward (the default) against JAX's own derivative of the same
+  formula, alternated in one process (`mbptt_mjx.bench.mgu_backward_ab`; at ``--batches``);
+* ``breakdown``: where a fresh default POE + MGU run's time goes (the first chunk, the
+  evaluations and the rest of the start-up, then per chunk: steps, evaluations, host;
+  `mbptt_mjx.bench.breakdown`, ``--breakdown-iterations``);
 * ``time_to_target``: the time to a validation reward (POE, MGU, one seed,
   defaults, compile included; `mbptt_mjx.bench.time_to_target`);
 * ``startup``: the first chunk of a fresh run (compile included), with and
@@ -32,7 +38,7 @@ import json
 import sys
 import time
 
-SECTIONS = ("organism", "time_to_target", "startup", "bicycle", "maze", "render")
+SECTIONS = ("organism", "mgu_backward", "breakdown", "time_to_target", "startup", "bicycle", "maze", "render")
 
 
 def parse_overrides(text: str | None) -> dict:
@@ -70,6 +76,12 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--ttt-set", metavar="NAME=VALUE,...",
                    help="time-to-target: replace default TrainConfig/OrganismConfig fields, e.g. "
                         "'iterations=2000,sampling=qmc,gate_bias=2' (default: the training defaults)")
+    p.add_argument("--ttt-cache", metavar="MODES",
+                   help="time-to-target: run each row in a fresh process with JAX's persistent compilation "
+                        "cache, once per comma-separated mode: 'cold' (an empty folder), 'warm' (the folder the "
+                        "cold run filled), 'off' (no cache); e.g. 'off,cold,warm' (default: in this process, "
+                        "no cache)")
+    p.add_argument("--breakdown-iterations", type=int, default=1500, help="breakdown: iterations of the run")
     p.add_argument("--maze-trials", type=int, default=10)
     p.add_argument("--maze-episodes", type=int, default=100_000)
     p.add_argument("--render-sizes", default="320x240,640x480", help="render: frame sizes WIDTHxHEIGHT")
@@ -80,6 +92,9 @@ def main(argv: list[str] | None = None) -> int:
     bad = [s for s in only if s not in SECTIONS]
     if bad:
         p.error(f"unknown section(s) {bad}; choose from {SECTIONS}")
+    modes = [m for m in (args.ttt_cache or "").split(",") if m]
+    if set(modes) - {"cold", "warm", "off"}:
+        p.error(f"--ttt-cache: modes are cold, warm and off, got {args.ttt_cache!r}")
 
     result: dict = {"python": sys.version.split()[0], "started": time.strftime("%Y-%m-%dT%H:%M:%S")}
 
@@ -91,7 +106,7 @@ def main(argv: list[str] | None = None) -> int:
 
     from mbptt_mjx import bench
 
-    if set(only) & {"organism", "time_to_target", "startup", "bicycle"}:
+    if set(only) & {"organism", "mgu_backward", "breakdown", "time_to_target", "startup", "bicycle"}:
         import jax
 
         result.update(jax=jax.__version__, device=bench.device_name())
@@ -99,12 +114,30 @@ def main(argv: list[str] | None = None) -> int:
         result["organism"] = bench.bench_rows("organism", args.bodies.split(","),
                                               [int(b) for b in args.batches.split(",")])
         checkpoint_partial()
+    if "mgu_backward" in only:
+        result["mgu_backward"] = bench.mgu_backward_ab([int(b) for b in args.batches.split(",")])
+        checkpoint_partial()
+    if "breakdown" in only:
+        result["breakdown"] = bench.breakdown(args.breakdown_iterations)
+        checkpoint_partial()
     if "time_to_target" in only:
         bodies = args.bodies.split(",")
         targets = args.target or [23.88 if b == "analytic" else 23.0 for b in bodies]
         overrides = parse_overrides(args.ttt_set)
-        result["time_to_target"] = [bench.time_to_target(t, b, args.max_seconds, overrides)
-                                    for b, t in zip(bodies, targets)]
+        if not args.ttt_cache:
+            result["time_to_target"] = [bench.time_to_target(t, b, args.max_seconds, overrides)
+                                        for b, t in zip(bodies, targets)]
+        else:
+            import tempfile
+
+            result["time_to_target"] = []
+            for b, t in zip(bodies, targets):
+                with tempfile.TemporaryDirectory(prefix="mbptt-jax-cache-") as folder:
+                    for mode in modes:  # 'warm' uses what the 'cold' (or an earlier 'warm') run kept
+                        result["time_to_target"].append(bench.time_to_target_process(
+                            t, b, args.max_seconds, overrides, None if mode == "off" else folder,
+                            None if mode == "off" else mode))
+                        checkpoint_partial()
         checkpoint_partial()
     if "startup" in only:
         # alternated, so that a busy machine slows both alike

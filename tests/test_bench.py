@@ -54,3 +54,54 @@ def test_rows_count_the_work_timed_and_the_gradient_costs_more(monkeypatch):
     monkeypatch.undo()
     row = bench.throughput("bicycle", "analytic", 8, steps=300, device="cpu", min_time=0.0, max_repeats=3)
     assert row["grad_over_forward"] > 1.2, row
+
+
+def test_mgu_backward_ab_times_both_variants_and_finds_the_same_gradient(monkeypatch):
+    """The alternated comparison of the MGU's written-out backward with JAX's own: both
+    variants timed, the gradients bit for bit equal; with a clock that advances 0.5 s
+    per reading every timed call lasts 0.5 s, so each best time is exactly 500 ms
+    (a bench that kept a sum of repeats, or timed one variant twice, fails)."""
+    import mbptt_mjx.experiments.organism as organism
+
+    (row,) = bench.mgu_backward_ab([4], rounds=1)
+    assert row["identical"] is True and row["batch"] == 4 and row["steps"] == organism.OrganismConfig().task.horizon
+    for k in ("written_out", "autodiff"):
+        assert row[k]["grad_ms"] > 0 and row[k]["grad_over_forward"] == pytest.approx(
+            row[k]["grad_ms"] / row[k]["forward_ms"])
+    clock = iter(0.5 * i for i in range(100_000))
+    monkeypatch.setattr(bench.time, "perf_counter", lambda: next(clock))
+    (row,) = bench.mgu_backward_ab([2], rounds=2)
+    assert row["written_out"]["forward_ms"] == row["autodiff"]["grad_ms"] == pytest.approx(500.0)
+
+
+def test_a_time_to_target_row_of_a_fresh_process_names_its_cache_and_counts_from_launch(tmp_path):
+    row = bench.time_to_target_process(5.0, "analytic", 120, {"iterations": 2, "eval_every": 1, "batch_size": 4,
+                                                              "val_episodes": 8, "memory_nodes": 2},
+                                       compile_cache=str(tmp_path / "c"), label="cold")
+    assert row["compile_cache"] == "cold" and row["iteration"] == 1
+    assert row["process_seconds"] > row["seconds"] > 0  # the launch and the imports come first
+    assert row["process_cpu_seconds"] > 0.5  # at least the imports and a compile
+    assert any((tmp_path / "c").iterdir())
+
+
+def test_breakdown_parts_add_up_to_the_run(monkeypatch):
+    import mbptt_mjx.experiments.organism as organism
+
+    small = organism.default_train_config
+
+    def tiny(cfg):  # the defaults, at a size a test can afford
+        import dataclasses
+
+        return dataclasses.replace(small(cfg), batch_size=4, eval_every=2, val_episodes=8, monitor_episodes=8)
+
+    monkeypatch.setattr(organism, "default_train_config", tiny)
+    row = bench.breakdown(iterations=6)
+    assert row["later_chunks"] == 2 and row["eval_every"] == 2
+    parts = row["to_first_validation_s"] + row["later_chunks"] * (
+        row["per_chunk_train_s"] + row["per_chunk_evaluations_s"] + row["per_chunk_host_s"])
+    assert parts == pytest.approx(row["total_s"], rel=0.05)
+    assert min(row["first_chunk_s"], row["first_evaluations_s"], row["other_start_up_s"],
+               row["per_chunk_train_s"], row["per_chunk_evaluations_s"], row["per_chunk_host_s"]) > 0
+    # the first chunk and the first evaluations include their compiles; later ones do not
+    assert row["first_chunk_s"] > 5 * row["per_chunk_train_s"]
+    assert row["first_evaluations_s"] > 5 * row["per_chunk_evaluations_s"]
