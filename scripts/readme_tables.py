@@ -89,6 +89,8 @@ def time_to_target_table() -> str:
     lines = ["| body | target | machine | seconds | at iteration | settings | note | file |",
              "|---|---|---|---|---|---|---|---|"]
     runs = [(r, "bench/ttt_cpu.json") for r in _load("bench/ttt_cpu.json")["time_to_target"]]
+    for rel in ("bench/issue17_old_cpu.json", "bench/issue17_cpu.json"):  # one loaded core, old vs new code
+        runs += [(r, rel) for r in _load(rel)["time_to_target"]]
     for m in _load("bench/ttt_mjx_gpu.json")["machines"].values():
         runs += [(r, "bench/ttt_mjx_gpu.json") for r in m["runs"]]
     for r, rel in runs:
