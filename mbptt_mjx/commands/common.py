@@ -262,12 +262,15 @@ def start_params(args: argparse.Namespace, rebuild: Callable[[dict], Any], actor
 
     from mbptt_mjx import checkpoint as ckpt
 
-    train, ts, source = load_checkpoint(args.init_from, rebuild)
+    try:  # a run folder's newest intact checkpoint, found (and verified) once
+        where = ckpt.resolve(args.init_from, warn=log)
+    except ckpt.CheckpointError as e:
+        raise CLIError(str(e)) from None
+    train, ts, source = load_checkpoint(str(where), rebuild)
     if train.actor != actor:
         raise CLIError(f"--init-from {args.init_from}: its actor {dataclasses.asdict(train.actor)} is not this "
                        f"run's {dataclasses.asdict(actor)}")
     params = jax.tree_util.tree_map(lambda x: x[0], ts.params)
-    where = ckpt.resolve(args.init_from)
     return params, dict(meta, init_from={"checkpoint": str(where), "iteration": source["iteration"],
                                          "seed": int(source["seeds"][0]), "config": source.get("config")})
 
