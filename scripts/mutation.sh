@@ -50,7 +50,8 @@ for g in "${groups[@]}"; do
   # one worker: the development machine has 2 cores shared with other jobs
   mutmut run --max-children "${MUTATION_CHILDREN:-1}" "${pats[@]}" || true
   # keep this group's results: mutmut forgets them when a test covering them changes
-  n=$(ls mutants/snapshots 2>/dev/null | wc -l)
+  mkdir -p mutants/snapshots
+  n=$(ls mutants/snapshots | wc -l)
   mkdir -p "mutants/snapshots/$n-$g" && (cd mutants && find mbptt_mjx -name '*.py.meta' -exec cp --parents {} "snapshots/$n-$g/" \;)
 done
 all=()

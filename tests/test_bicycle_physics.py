@@ -86,6 +86,50 @@ def test_handlebar_clip_keeps_theta_dot():
     assert float(n.theta_dot) > 4.0
 
 
+@pytest.mark.parametrize("sign", [1.0, -1.0])
+def test_handlebar_and_roll_clips_hold_at_both_ends(sign):
+    """The handlebar stops at +-80 degrees and, with clip_omega, the roll at +-pi/2,
+    on either side, keeping their rates (catches a clip with one bound dropped)."""
+    s = phys.initial_state(P, theta=sign * 1.39, omega=sign * 1.56)
+    s = s._replace(theta_dot=jnp.asarray(sign * 5.0), omega_dot=jnp.asarray(sign * 3.0))
+    n = phys.step(P, s, 0.0, 0.0, clip_omega=True)
+    assert float(n.theta) == pytest.approx(sign * phys.HANDLEBAR_LIMIT, abs=1e-12)
+    assert float(n.omega) == pytest.approx(sign * math.pi / 2, abs=1e-12)
+    assert sign * float(n.theta_dot) > 4.0 and sign * float(n.omega_dot) > 3.0
+    free = phys.step(P, s, 0.0, 0.0)  # without clip_omega the roll goes on past pi/2
+    assert sign * float(free.omega) > math.pi / 2 + 0.01
+
+
+@pytest.mark.parametrize("chord", phys.CHORD_MODES)
+@pytest.mark.parametrize("sign", [1.0, -1.0])
+def test_a_step_longer_than_the_turning_circle_saturates_the_chord(chord, sign):
+    """v dt beyond the turning circle's diameter (here 3 m in one step) makes the
+    chord's arcsin argument exceed 1; like the code's `temp > 1` branch the chord
+    stops at a quarter turn, so every tyre coordinate stays finite (catches the
+    clamp's bounds loosened or dropped, which give NaN)."""
+    fast = P._replace(v=300.0)
+    s = phys.initial_state(fast, theta=sign * 1.0)
+    n = phys.step(fast, s, 0.0, 0.0, chord=chord)
+    assert all(np.isfinite(float(x)) for x in n)
+    vdt = 3.0  # front tyre: heading psi + new theta + a quarter turn in the turn's direction
+    turn = sign * math.pi / 2 if chord == "smooth" else math.copysign(math.pi / 2, float(s.psi + n.theta))
+    a_f = float(s.psi + n.theta) + turn
+    assert float(n.xf) == pytest.approx(float(s.xf) - vdt * math.sin(a_f), abs=1e-9)
+    assert float(n.yf) == pytest.approx(float(s.yf) + vdt * math.cos(a_f), abs=1e-9)
+
+
+def test_branch_wheelbase_corrects_only_a_drift_of_more_than_a_centimetre():
+    """wheelbase="branch" is the code's `if |dist - l| > 0.01`: a drift of exactly
+    0.01 m is left alone, a larger one pulled back (catches `>` made `>=`). A
+    standing bike (v = 0) with a 1 cm wheelbase makes the drift exact in floats."""
+    tiny = P._replace(l=0.01, v=0.0)
+    for drift, corrected in ((0.01, False), (0.02, True)):
+        s = phys.initial_state(tiny, front=(0.0, 0.01 + drift))
+        n = phys.step(tiny, s, 0.0, 0.0, wheelbase="branch")
+        dist = math.hypot(float(n.xf - n.xb), float(n.yf - n.yb))
+        assert dist == pytest.approx(0.01 if corrected else 0.01 + drift, abs=1e-15)
+
+
 def test_where_free_forms_equal_the_sign_and_radius_forms_and_are_smooth_at_zero():
     p = P
     for th in (-1.2, -0.3, -1e-4, 1e-4, 0.2, 1.3):
@@ -120,8 +164,11 @@ def test_simulate_rejects_bad_input():
         phys.simulate(P, phys.initial_state(P), 0.0, 0.0, 0)
     with pytest.raises(ValueError, match="not finite in omega"):
         phys.simulate(P, phys.initial_state(P, omega=float("nan")), 0.0, 0.0, 10)
-    with pytest.raises(ValueError, match="unknown wheelbase"):
+    with pytest.raises(ValueError, match="unknown wheelbase mode 'sometimes'; choose one of always, branch"):
         phys.step(P, phys.initial_state(P), 0.0, 0.0, wheelbase="sometimes")
+    # catches a chord-mode check that raises without naming the bad value and the allowed ones
+    with pytest.raises(ValueError, match="unknown chord mode 'exact'; choose one of original, smooth"):
+        phys.step(P, phys.initial_state(P), 0.0, 0.0, chord="exact")
 
 
 def test_fallen_at_counts_steps_from_one():

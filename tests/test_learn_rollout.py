@@ -99,6 +99,23 @@ def test_truncated_gradient_does_not_reach_the_start_state_past_the_first_window
         assert float(jnp.abs(jax.grad(window_rewards)(pos, k, None)).max()) > 1e-4
 
 
+def test_truncation_at_or_beyond_the_horizon_is_plain_bptt_down_to_the_start_state(mgu):
+    """truncate >= horizon leaves no window boundary, so nothing is cut: even the
+    gradient w.r.t. the start state is the untruncated one (catches `>=` made `>`,
+    which sends truncate == horizon through the windowed path and cuts it there)."""
+    env, params, policy, states = mgu
+    s0 = jax.tree_util.tree_map(lambda x: x[0], states)
+
+    def first_rewards(pos, truncate):
+        return rollout(env, policy, params, replace(s0, body=pos), H, truncate=truncate)[1].reward[:W].sum()
+
+    pos = jnp.array([0.3, -0.2])
+    full = np.asarray(jax.grad(first_rewards)(pos, None))
+    assert np.abs(full).max() > 1e-4
+    for truncate in (H, 2 * H):
+        np.testing.assert_allclose(np.asarray(jax.grad(first_rewards)(pos, truncate)), full, rtol=1e-12)
+
+
 CELLS = ["identity", "mgu", "gru", "lstm", "caru"]
 
 
@@ -189,3 +206,17 @@ def test_rollout_records_the_states_only_when_asked(mgu):
     assert rollout(env, policy, params, s0, 3)[1].state is None
     rec = rollout(env, policy, params, s0, 3, record=True)[1].state
     assert np.asarray(rec.obs).shape == (3, env.obs_size)
+
+
+def test_truncated_rollout_records_the_same_states_as_the_untruncated_one(mgu):
+    """Truncation changes only the gradient: the recorded States of a windowed
+    rollout, each field with its own shape, are those of the plain one (catches
+    the windows' (n, W, ...) stack flattened to the wrong trailing shape)."""
+    env, params, policy, states = mgu
+    s0 = jax.tree_util.tree_map(lambda x: x[0], states)
+    plain = rollout(env, policy, params, s0, H, record=True)[1]
+    cut = rollout(env, policy, params, s0, H, record=True, truncate=W)[1]
+    for a, b in zip(jax.tree_util.tree_leaves(cut), jax.tree_util.tree_leaves(plain)):
+        assert a.shape == b.shape
+        np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-12)
+    assert np.asarray(cut.state.obs).shape == (H, env.obs_size)

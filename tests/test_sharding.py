@@ -1,4 +1,5 @@
-"""Data-parallel BPTT: sharding the batch over 4 (forced host) devices changes nothing."""
+"""Data-parallel BPTT: sharding the batch over 4 (forced host) devices changes nothing, and
+`devices=n` uses exactly n devices (catches the mesh built over every device whatever n is)."""
 
 import subprocess
 import sys
@@ -28,10 +29,13 @@ SCRIPT = textwrap.dedent("""
     for a, b in zip(out[1][0], out[4][0]):
         np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-9, atol=1e-12)
     np.testing.assert_allclose(out[1][1], out[4][1], rtol=1e-9)
-    # the sharded run really spread the batch over the 4 devices
-    tr = make_train(make_env(exp), exp.actor, cfg, devices=4)
-    states = jax.jit(lambda k: tr.draw(k, 16))(jax.random.key(0))
-    assert len(states.obs.sharding.device_set) == 4, states.obs.sharding
+    # the sharded run really spread the batch over the 4 devices, and devices=1 kept it on one
+    for n in (4, 1):
+        tr = make_train(make_env(exp), exp.actor, cfg, devices=n)
+        states = jax.jit(lambda k: tr.draw(k, 16))(jax.random.key(0))
+        assert len(states.obs.sharding.device_set) == n, (n, states.obs.sharding)
+    # a batch that only one device can take is accepted on one device
+    make_train(make_env(exp), exp.actor, TrainConfig(batch_size=10, val_episodes=64), devices=1)
     try:
         make_train(make_env(exp), exp.actor, TrainConfig(batch_size=10, val_episodes=64), devices=4)
     except ValueError as e:
