@@ -148,7 +148,9 @@ def test_bad_configs_are_refused():
         TrainConfig(lr=-1.0)
     with pytest.raises(ValueError, match="unknown sampling 'sobol'; choose one of iid, qmc"):
         TrainConfig(sampling="sobol")
-    with pytest.raises(ValueError, match="sampling 'qmc' needs an env with a unit-cube start space"):
+    # the message names the env's type and the way out
+    with pytest.raises(ValueError, match=r"sampling 'qmc' needs an env with a unit-cube start space "
+                                         r"\(start_dims, reset_uniform\); SimpleNamespace has none: use sampling 'iid'"):
         make_train(types.SimpleNamespace(horizon=5), ActorConfig(), TrainConfig(sampling="qmc"))
 
 

@@ -11,7 +11,7 @@ from scipy import stats
 from mbptt_mjx.bodies.point_mass import PointMassBody
 from mbptt_mjx.experiments.organism import OrganismConfig, make_env
 from mbptt_mjx.learn.train import TrainConfig, make_train
-from mbptt_mjx.tasks.organism import OrganismEnv, OrganismTaskConfig, omniscient_return
+from mbptt_mjx.tasks.organism import Food, OrganismEnv, OrganismTaskConfig, omniscient_return
 from mbptt_mjx.policy import ActorConfig
 
 R, Z = 4.0, 0.5  # food xy ~ U[-R, R]^2, z ~ U[-Z, Z]
@@ -135,7 +135,7 @@ def test_omniscient_bound_per_episode_and_its_mean_without_the_z_term():
 def test_food_density_of_a_batch_of_positions_is_each_ones_own():
     """food_density takes (..., 2) positions: a batch gives each position's own density, the exact
     z + exp(-|p - food|^2 / length_scale) (catches a sum over every axis, which mixes the positions)."""
-    from mbptt_mjx.tasks.organism import Food, food_density
+    from mbptt_mjx.tasks.organism import food_density
 
     cfg = OrganismTaskConfig()
     food = Food(jnp.array([0.5, -1.0]), jnp.array(0.25))
@@ -145,3 +145,16 @@ def test_food_density_of_a_batch_of_positions_is_each_ones_own():
     assert got.shape == (3,)
     np.testing.assert_allclose(np.asarray(got), want, rtol=1e-12)
     assert float(got[1]) == pytest.approx(1.25)  # on the pile: z + 1
+
+
+def test_a_blind_organism_observes_an_empty_vector():
+    """sensor=False, sees_xy=False (a memory-only ablation): the observation is a
+    (0,) vector of the body's dtype, the size the env declares, after reset and
+    after a step (catches the empty branch taken away or given the wrong shape)."""
+    env = OrganismEnv(PointMassBody(), OrganismTaskConfig(task="poe", sensor=False, sees_xy=False))
+    assert env.obs_size == 0
+    s = env.reset(jax.random.key(0))
+    for obs in (s.obs, env.step(s, jnp.array([0.5, -0.5])).obs):
+        assert obs.shape == (0,) and obs.dtype == s.body.dtype
+    single = env.reset_to(jnp.zeros(2, jnp.float32), Food(jnp.zeros(2, jnp.float32), jnp.zeros((), jnp.float32)))
+    assert single.obs.shape == (0,) and single.obs.dtype == jnp.float32  # the position's dtype, not the default
