@@ -32,6 +32,7 @@ mbptt_mjx.tasks.bicycle.xǁBicycleEnvǁstep__mutmut_*
 mbptt_mjx.tasks.bicycle.xǁBicycleEnvǁactions__mutmut_*
 mbptt_mjx.tasks.bicycle.xǁBicycleEnvǁobserve__mutmut_*'
 GROUP[memory]='mbptt_mjx.memory.x_*_cell__mutmut_*
+mbptt_mjx.memory.x__mgu_*__mutmut_*
 mbptt_mjx.memory.xǁMemoryEnvǁstep__mutmut_*'
 GROUP[learn]='mbptt_mjx.learn.rollout.x_*__mutmut_*
 mbptt_mjx.learn.train.x_guard_update__mutmut_*

@@ -266,6 +266,39 @@ def test_optimizer_schedule_and_clipping(schedule, clip):
         assert steps[100] == pytest.approx(0.1 * g * 0.01, rel=1e-3)
 
 
+@pytest.mark.parametrize("schedule", ["constant", "cosine"])
+def test_warmup_rises_linearly_from_zero_to_the_peak(schedule):
+    """With warmup=W the learning rate starts at 0 and reaches lr after W updates, under
+    either schedule (catches a warm-up that starts at lr or 1, or never reaches the peak)."""
+    from mbptt_mjx.learn.train import make_optimizer
+
+    opt = make_optimizer(TrainConfig(iterations=100, lr=0.1, optimizer="sgd", schedule=schedule, warmup=4))
+    params = {"w": jnp.zeros(3)}
+    grad = {"w": jnp.array([3.0, 0.0, 4.0])}  # norm 5
+    state = opt.init(params)
+    steps = []
+    for _ in range(5):
+        upd, state = opt.update(grad, state, params)
+        steps.append(float(jnp.linalg.norm(upd["w"])))
+    np.testing.assert_allclose(steps, [0.0, 0.125, 0.25, 0.375, 0.5], rtol=1e-6, atol=1e-12)
+
+
+def test_the_shortest_cosine_run_still_ends_at_the_final_rate():
+    """iterations=2 (the least the cosine schedule can decay over): the second update is
+    at the peak, and the rate after the run is lr x lr_final_ratio (catches the decay
+    stretched past the run)."""
+    from mbptt_mjx.learn.train import make_optimizer
+
+    opt = make_optimizer(TrainConfig(iterations=2, lr=0.1, optimizer="sgd", schedule="cosine", lr_final_ratio=0.01))
+    params, grad = {"w": jnp.zeros(1)}, {"w": jnp.ones(1)}
+    state = opt.init(params)
+    steps = []
+    for _ in range(3):
+        upd, state = opt.update(grad, state, params)
+        steps.append(float(jnp.abs(upd["w"][0])))
+    np.testing.assert_allclose(steps, [0.1, 0.1, 0.001], rtol=1e-6)
+
+
 def test_nan_guard_stops_clearly_and_keeps_the_last_good_checkpoint(tmp_path):
     from mbptt_mjx import checkpoint as ckpt
     from mbptt_mjx.learn.fit import NonFiniteError
