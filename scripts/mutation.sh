@@ -32,6 +32,7 @@ mbptt_mjx.tasks.bicycle.xǁBicycleEnvǁstep__mutmut_*
 mbptt_mjx.tasks.bicycle.xǁBicycleEnvǁactions__mutmut_*
 mbptt_mjx.tasks.bicycle.xǁBicycleEnvǁobserve__mutmut_*'
 GROUP[memory]='mbptt_mjx.memory.x_*_cell__mutmut_*
+mbptt_mjx.memory.x__mgu_*__mutmut_*
 mbptt_mjx.memory.xǁMemoryEnvǁstep__mutmut_*'
 GROUP[learn]='mbptt_mjx.learn.rollout.x_*__mutmut_*
 mbptt_mjx.learn.train.x_guard_update__mutmut_*
@@ -50,7 +51,8 @@ for g in "${groups[@]}"; do
   # one worker: the development machine has 2 cores shared with other jobs
   mutmut run --max-children "${MUTATION_CHILDREN:-1}" "${pats[@]}" || true
   # keep this group's results: mutmut forgets them when a test covering them changes
-  n=$(ls mutants/snapshots 2>/dev/null | wc -l)
+  mkdir -p mutants/snapshots
+  n=$(ls mutants/snapshots | wc -l)
   mkdir -p "mutants/snapshots/$n-$g" && (cd mutants && find mbptt_mjx -name '*.py.meta' -exec cp --parents {} "snapshots/$n-$g/" \;)
 done
 all=()
