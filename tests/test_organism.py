@@ -243,20 +243,25 @@ def test_ctrl_c_keeps_the_last_checkpoint_and_resume_reproduces_the_run(tmp_path
         fit(trainer, [2], out_dir=tmp_path, resume=True, progress=False)
 
 
-@pytest.mark.parametrize("schedule,clip", [("constant", None), ("cosine", None), ("cosine", 0.5)])
-def test_optimizer_schedule_and_clipping(schedule, clip):
+def _update_sizes(cfg: TrainConfig, n: int, grad=(3.0, 0.0, 4.0)) -> list[float]:
+    """The norms of the first `n` updates of make_optimizer(cfg) for a constant gradient."""
     from mbptt_mjx.learn.train import make_optimizer
 
+    opt = make_optimizer(cfg)
+    params, g = {"w": jnp.zeros(len(grad))}, {"w": jnp.array(grad)}
+    state = opt.init(params)
+    sizes = []
+    for _ in range(n):
+        upd, state = opt.update(g, state, params)
+        sizes.append(float(jnp.linalg.norm(upd["w"])))
+    return sizes
+
+
+@pytest.mark.parametrize("schedule,clip", [("constant", None), ("cosine", None), ("cosine", 0.5)])
+def test_optimizer_schedule_and_clipping(schedule, clip):
     cfg = TrainConfig(iterations=100, lr=0.1, optimizer="sgd", schedule=schedule, grad_clip=clip,
                       lr_final_ratio=0.01)
-    opt = make_optimizer(cfg)
-    params = {"w": jnp.zeros(3)}
-    grad = {"w": jnp.array([3.0, 0.0, 4.0])}  # norm 5
-    state = opt.init(params)
-    steps = []
-    for _ in range(101):
-        upd, state = opt.update(grad, state, params)
-        steps.append(float(jnp.linalg.norm(upd["w"])))
+    steps = _update_sizes(cfg, 101)  # gradient norm 5
     g = 5.0 if clip is None else clip
     assert steps[0] == pytest.approx(0.1 * g, rel=1e-6)
     if schedule == "constant":
@@ -270,16 +275,7 @@ def test_optimizer_schedule_and_clipping(schedule, clip):
 def test_warmup_rises_linearly_from_zero_to_the_peak(schedule):
     """With warmup=W the learning rate starts at 0 and reaches lr after W updates, under
     either schedule (catches a warm-up that starts at lr or 1, or never reaches the peak)."""
-    from mbptt_mjx.learn.train import make_optimizer
-
-    opt = make_optimizer(TrainConfig(iterations=100, lr=0.1, optimizer="sgd", schedule=schedule, warmup=4))
-    params = {"w": jnp.zeros(3)}
-    grad = {"w": jnp.array([3.0, 0.0, 4.0])}  # norm 5
-    state = opt.init(params)
-    steps = []
-    for _ in range(5):
-        upd, state = opt.update(grad, state, params)
-        steps.append(float(jnp.linalg.norm(upd["w"])))
+    steps = _update_sizes(TrainConfig(iterations=100, lr=0.1, optimizer="sgd", schedule=schedule, warmup=4), 5)
     np.testing.assert_allclose(steps, [0.0, 0.125, 0.25, 0.375, 0.5], rtol=1e-6, atol=1e-12)
 
 
@@ -287,15 +283,8 @@ def test_the_shortest_cosine_run_still_ends_at_the_final_rate():
     """iterations=2 (the least the cosine schedule can decay over): the second update is
     at the peak, and the rate after the run is lr x lr_final_ratio (catches the decay
     stretched past the run)."""
-    from mbptt_mjx.learn.train import make_optimizer
-
-    opt = make_optimizer(TrainConfig(iterations=2, lr=0.1, optimizer="sgd", schedule="cosine", lr_final_ratio=0.01))
-    params, grad = {"w": jnp.zeros(1)}, {"w": jnp.ones(1)}
-    state = opt.init(params)
-    steps = []
-    for _ in range(3):
-        upd, state = opt.update(grad, state, params)
-        steps.append(float(jnp.abs(upd["w"][0])))
+    cfg = TrainConfig(iterations=2, lr=0.1, optimizer="sgd", schedule="cosine", lr_final_ratio=0.01)
+    steps = _update_sizes(cfg, 3, grad=(1.0,))
     np.testing.assert_allclose(steps, [0.1, 0.1, 0.001], rtol=1e-6)
 
 

@@ -50,24 +50,20 @@ MESH = textwrap.dedent("""
     assert odd.obs.shape[0] == 10 and len(odd.obs.sharding.device_set) == 1, odd.obs.sharding
     # a batch that only one device can take is accepted on one device, refused on four
     make_train(make_env(exp), exp.actor, TrainConfig(batch_size=10, val_episodes=64), devices=1)
-    try:
-        make_train(make_env(exp), exp.actor, TrainConfig(batch_size=10, val_episodes=64), devices=4)
-    except ValueError as e:
-        assert "batch-size 10 must be a multiple of the number of devices (4)" in str(e), e
-    else:
-        raise AssertionError("batch 10 on 4 devices was accepted")
-    try:
-        make_train(make_env(exp), exp.actor, TrainConfig(batch_size=16, val_episodes=66), devices=4)
-    except ValueError as e:
-        assert "val-episodes 66 must be a multiple of the number of devices (4)" in str(e), e
-    else:
-        raise AssertionError("66 validation episodes on 4 devices were accepted")
-    try:
-        make_train(make_env(exp), exp.actor, cfg, devices=5)
-    except ValueError as e:
-        assert "devices must be between 1 and 4" in str(e), e
-    else:
-        raise AssertionError("5 devices accepted")
+
+    def refused(message, **kwargs):
+        try:
+            make_train(make_env(exp), exp.actor, **kwargs)
+        except ValueError as e:
+            assert message in str(e), e
+        else:
+            raise AssertionError(f"accepted: {kwargs}")
+
+    refused("batch-size 10 must be a multiple of the number of devices (4)",
+            cfg=TrainConfig(batch_size=10, val_episodes=64), devices=4)
+    refused("val-episodes 66 must be a multiple of the number of devices (4)",
+            cfg=TrainConfig(batch_size=16, val_episodes=66), devices=4)
+    refused("devices must be between 1 and 4", cfg=cfg, devices=5)
     print("OK")
 """)
 
