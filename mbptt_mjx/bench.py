@@ -122,17 +122,10 @@ def throughput(system: str, body: str, batch: int, *, steps: int | None = None, 
 def _autodiff_mgu_cell():
     """The MGU cell as the formula alone, differentiated by JAX itself (no written-out
     backward): the reference of :func:`mgu_backward_ab`."""
-    import jax
-    import jax.numpy as jnp
+    from mbptt_mjx.memory import MemoryCell, _ident, _mgu_fwd, _zeros
 
-    from mbptt_mjx.memory import MemoryCell, _blocks, _ident, _zeros
-
-    def update(h, u):
-        u_in, u_g = _blocks(u, 2)
-        g = jax.nn.sigmoid(u_g)
-        return jnp.tanh(u_in) * g + h * (1.0 - g)
-
-    return MemoryCell("mgu", 2, _zeros, update, _ident)
+    # the forward of memory.mgu_update, without its custom_vjp: autodiff sees the same operations
+    return MemoryCell("mgu", 2, _zeros, lambda h, u: _mgu_fwd(h, u)[0], _ident)
 
 
 def mgu_backward_ab(batches: Sequence[int], rounds: int = 20, seed: int = 0) -> list[dict]:
@@ -254,8 +247,8 @@ def time_to_target_process(target: float, body: str, max_seconds: float, overrid
             "marks = {}; row = bench.time_to_target(float(sys.argv[2]), sys.argv[3], float(sys.argv[4]), "
             "json.loads(sys.argv[5]), marks=marks); row['reached_at_unix'] = marks.get('unix'); "
             "print(json.dumps(row))")
-    env = dict(os.environ, PYTHONPATH=os.pathsep.join(
-        [os.path.dirname(os.path.dirname(os.path.abspath(__file__))), os.environ.get("PYTHONPATH", "")]))
+    repo = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+    env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in (repo, os.environ.get("PYTHONPATH")) if p))
     import resource
 
     cpu0 = resource.getrusage(resource.RUSAGE_CHILDREN)
