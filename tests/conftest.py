@@ -6,13 +6,12 @@ if installed, so the maze tests run without it.
 """
 
 import importlib.util
+import os
 
 if importlib.util.find_spec("jax") is not None:
     import jax
 
     jax.config.update("jax_enable_x64", True)
-
-import os
 
 # The CLI keeps compiled programs in ~/.cache/mbptt_mjx/jax by default (mbptt_mjx.compile_cache):
 # the suite writes nothing there; tests of the cache name their own folder.
