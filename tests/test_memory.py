@@ -87,6 +87,38 @@ def test_with_memory_sizes_reset_and_update_inside_step(base_env, name):
     np.testing.assert_array_equal(np.asarray(env.cell.read(s3.memory)), np.zeros(M))
 
 
+class _CounterEnv:
+    """An inner env whose step reads the observation it steps from: obs' = obs + action."""
+
+    obs_size, action_size = 1, 1
+
+    def reset(self, key):
+        from mbptt_mjx.env import State
+
+        z = jnp.zeros(())
+        return State(body=z, task=z, obs=jnp.zeros((1,)), reward=z, done=jnp.asarray(False), t=jnp.asarray(0))
+
+    def step(self, state, action):
+        from mbptt_mjx.env import replace
+
+        return replace(state, obs=state.obs + action, t=state.t + 1)
+
+
+@pytest.mark.parametrize("name", ["identity", "mgu"])
+def test_the_inner_env_steps_from_its_own_observation_not_the_memory(name):
+    env = with_memory(_CounterEnv(), name, M)
+    k = make_cell(name).k
+    s = env.reset(jax.random.key(0))
+    for a in (0.5, -2.0, 0.25):
+        s = env.step(s, jnp.concatenate([jnp.array([a]), jnp.full((k * M,), 0.7)]))
+    assert s.obs.shape == (1 + M,)
+    assert float(s.obs[0]) == 0.5 - 2.0 + 0.25  # the memory never leaked into the inner observation
+    h = np.zeros(M)
+    for _ in range(3):
+        h, _ = np_update(name, h, None, np.full(k * M, 0.7))
+    np.testing.assert_allclose(np.asarray(s.obs[1:]), h, rtol=1e-6)
+
+
 def test_memory_none_wraps_to_the_plain_env(base_env):
     env = with_memory(base_env, "none", 20)
     assert env.obs_size == base_env.obs_size and env.action_size == base_env.action_size
@@ -148,6 +180,12 @@ def test_mgu_written_out_backward_is_autodiffs_bit_for_bit(scale):
     np.testing.assert_array_equal(np.asarray(got), np.asarray(want))  # the same forward operations
     for a, b in zip(vjp(ct), vjp_ref(ct)):  # autodiff's own operations: bit for bit
         assert a.shape == b.shape and a.dtype == b.dtype
+        np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    # called on a whole batch (no vmap) the blocks are the last axis, forward and backward
+    got_b, vjp_b = jax.vjp(mgu_update, h, u)
+    np.testing.assert_array_equal(np.asarray(got_b), np.asarray(want))
+    for a, b in zip(vjp_b(ct), vjp_ref(ct)):
+        assert a.shape == b.shape
         np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
     # the gate's and the input's blocks land where the actor's outputs are (u = [u_in, u_g])
     du = np.asarray(vjp(ct)[1])
