@@ -54,6 +54,37 @@ def test_view_matches_mujoco_kinematics_and_the_start(params):
     assert float(np.hypot(v.xf - v.xb, v.yf - v.yb)) == pytest.approx(body.wheelbase, abs=0.01)
 
 
+@pytest.mark.parametrize("kw", [dict(theta=0.05), dict(omega=0.03, theta=-0.04, omega_dot=0.1, theta_dot=-0.2)])
+def test_a_steered_rolling_start_slides_neither_tyre(body64, kw):
+    """The start's velocities roll both tyres without sideways slip (CPU MuJoCo's point Jacobians of
+    the tyres' contact points as points of the rear frame and of the fork): a start that moves straight
+    while steered drags the front tyre sideways at v sin(theta), and a roll about the wheel centre slides
+    the rear one; both kicked the self-stable bicycle over within a second."""
+    body = body64
+    s = body.init(_start(psi=0.4, **kw))
+    v = body.bike(s)
+    np.testing.assert_allclose([v.omega, v.omega_dot, v.theta, v.theta_dot],
+                               [kw.get(k, 0.0) for k in ("omega", "omega_dot", "theta", "theta_dot")], atol=1e-9)
+    m = body.mj_model
+    d = mujoco.MjData(m)
+    d.qpos[:], d.qvel[:] = np.asarray(s.qpos), np.asarray(s.qvel)
+    mujoco.mj_forward(m, d)
+    speed = np.linalg.norm(d.qvel[:3])
+    rear, front = (np.asarray(c) for c in body._contacts(s.qpos))  # the tyres' lowest points
+    for point, frame, wheel in ((rear, "rear_frame", "rear_wheel"), (front, "fork", "front_wheel")):
+        jacp = np.zeros((3, m.nv))
+        mujoco.mj_jac(m, d, jacp, None, point, m.body(frame).id)
+        vel = jacp @ d.qvel
+        axle = d.xmat[m.body(wheel).id].reshape(3, 3)[:, 1]
+        side = np.array([axle[0], axle[1], 0.0]) / np.hypot(axle[0], axle[1])
+        assert abs(vel @ side) < 1e-9 * speed, (frame, vel @ side)  # no sideways slip
+        assert vel @ np.cross(side, [0.0, 0.0, 1.0]) == pytest.approx(speed, rel=0.02)  # rolling forward
+    # steered, the bicycle turns: yaw rate about v theta cos(head angle) / wheelbase to first order
+    if "omega" not in kw:
+        yaw = (d.xmat[m.body("rear_frame").id].reshape(3, 3) @ d.qvel[3:6])[2]
+        assert yaw == pytest.approx(speed * 0.05 * np.cos(np.radians(18.0)) / body.wheelbase, rel=0.1)
+
+
 def test_one_newton_iteration_is_the_converged_solve(body64):
     """One solver iteration (what makes MJX reverse-differentiable) from settled rolling gives the ride of
     CPU MuJoCo at 100 iterations to 1e-9 over 300 control steps under a steering torque and a lean."""

@@ -216,6 +216,37 @@ class MJXBicycleBody:
         front = _contact_point(p + R @ centre, R @ _rodrigues(axis, theta, y), self.front_radius)
         return rear, front
 
+    def _rolling_velocity(self, qpos, forward, omega_dot, theta_dot):
+        """qvel of the pose `qpos` moving at the settled ride's velocity `forward` (its rear wheel centre's,
+        rotated to the pose), rolling at `omega_dot` about the line of the tyres' contacts and steering at
+        `theta_dot`, with the yaw rate at which neither tyre slips sideways.
+
+        A steered or rolling start needs both: a bicycle that moves straight while its front wheel is
+        steered by theta drags that tyre sideways at v sin(theta), and a roll about the rear wheel's centre
+        instead of its contact slides the rear tyre; either gives the contacts an impulse in the first
+        step (a steer of 0.02 rad at the start knocked the self-stable benchmark bicycle over within a
+        second, docs/bicycle_mjx.md)."""
+        dt = qpos.dtype
+        R = _quat_mat(qpos[3:7])
+        p = qpos[:3]
+        rear, front = self._contacts(qpos)
+        heading_axis = forward / jnp.sqrt(jnp.sum(forward ** 2) + 1e-12)
+        up = jnp.array([0.0, 0.0, 1.0], dt)
+        w_roll = -omega_dot * heading_axis  # left positive = a negative rotation about the forward axis
+        axis = R @ jnp.asarray(self._steer_axis, dt)
+        anchor = p + R @ jnp.asarray(self._steer_anchor, dt)
+        axle = R @ _rodrigues(jnp.asarray(self._steer_axis, dt), qpos[self.qadr["steer"]], jnp.array([0.0, 1.0, 0.0], dt))
+        side = axle - jnp.dot(axle, up) * up  # the front tyre's sideways direction on the ground
+        side = side / jnp.sqrt(jnp.sum(side ** 2) + 1e-12)
+        # the front contact as a point of the fork: rear frame (rolling at the rear contact with velocity
+        # `forward`, turning at yaw rate r) plus the steering; r makes its sideways velocity zero
+        fixed = forward + jnp.cross(w_roll, front - rear) + theta_dot * jnp.cross(axis, front - anchor)
+        r = -jnp.dot(side, fixed) / jnp.dot(side, jnp.cross(up, front - rear))
+        w = r * up + w_roll
+        lin = forward + jnp.cross(w, p - rear)  # the rear wheel centre, the free joint's origin
+        qvel = self._qvel0.at[:3].set(lin).at[3:6].add(R.T @ w)  # the free joint's angular velocity: body frame
+        return qvel.at[self.vadr["steer"]].set(theta_dot)
+
     def _roll(self, qpos, qvel):
         """(omega, omega_dot): roll of the rear frame (left positive) and its rate."""
         R = _quat_mat(qpos[3:7])
@@ -247,9 +278,8 @@ class MJXBicycleBody:
         quat = _quat_mul(zq, _quat_mul(xq, q[3:7]))
         qpos = q.at[:3].set(pos).at[3:7].set(quat)
         qpos = qpos.at[self.qadr["steer"]].set(jnp.asarray(bike.theta, dt))
-        lin = Rz @ (Rx @ v[:3])
-        qvel = v.at[:3].set(lin).at[3].add(-jnp.asarray(bike.omega_dot, dt))
-        qvel = qvel.at[self.vadr["steer"]].set(jnp.asarray(bike.theta_dot, dt))
+        qvel = self._rolling_velocity(qpos, Rz @ (Rx @ v[:3]), jnp.asarray(bike.omega_dot, dt),
+                                      jnp.asarray(bike.theta_dot, dt))
         return MJXBikeState(qpos, qvel, self._warm0, jnp.zeros((), dt), jnp.zeros((), dt))
 
     def physics_step(self, s: MJXBikeState, torque, lean) -> MJXBikeState:
