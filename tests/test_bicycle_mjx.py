@@ -85,7 +85,34 @@ def test_a_steered_rolling_start_slides_neither_tyre(body64, kw):
         assert yaw == pytest.approx(speed * 0.05 * np.cos(np.radians(18.0)) / body.wheelbase, rel=0.1)
 
 
-def test_one_newton_iteration_is_the_converged_solve(body64):
+@pytest.fixture(scope="module")
+def forward_ride(body64):
+    """(end state, roll at each step) of 300 control steps (3 s) under a constant torque and lean."""
+    body = body64
+
+    def ride(s, torque, lean):
+        def one(s, _):
+            n = body.step(s, torque, lean)
+            return n, body.bike(n).omega
+
+        return jax.lax.scan(one, s, None, length=300)
+
+    return jax.jit(ride)
+
+
+def test_the_self_stable_bicycle_recovers_from_a_steered_start(body64, forward_ride):
+    """At 5 m/s (inside the benchmark's self-stable window) the uncontrolled bicycle started with a
+    steer of 0.02 rad rides on upright: the start's velocities do not kick it over (they did when the
+    front tyre started sliding sideways, and it fell within a second)."""
+    for theta in (0.02, -0.02):
+        end, omega = forward_ride(body64.init(_start(theta=theta)), 0.0, 0.0)
+        om = np.asarray(omega)
+        assert np.all(np.abs(om) < 0.05), np.abs(om).max()
+        assert abs(om[-1]) < 0.5 * np.abs(om).max()  # the wobble decays (self-stable)
+        assert abs(float(body64.bike(end).theta)) < 0.01
+
+
+def test_one_newton_iteration_is_the_converged_solve(body64, forward_ride):
     """One solver iteration (what makes MJX reverse-differentiable) from settled rolling gives the ride of
     CPU MuJoCo at 100 iterations to 1e-9 over 300 control steps under a steering torque and a lean."""
     from mbptt_mjx.bodies import bicycle_mjcf
@@ -100,8 +127,7 @@ def test_one_newton_iteration_is_the_converged_solve(body64):
     d.ctrl[ids["drive"]] = body.drive_ctrl
     n = 300
     torque, lean = 0.02, 0.005
-    ride = jax.jit(lambda s: jax.lax.scan(lambda s, _: (body.step(s, torque, lean), None), s, None, length=n)[0])
-    end = ride(s)
+    end, _ = forward_ride(s, torque, lean)
     for k in range(n):
         for j in range(body.substeps):
             d.ctrl[ids["steer"]] = torque
