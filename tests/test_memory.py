@@ -161,6 +161,23 @@ def test_gate_bias_makes_a_fresh_actor_keep_its_memory():
     assert 0.3 < gates[0.0] < 0.7 and gates[3.0] < 0.1, gates
 
 
+def test_the_gate_bias_lands_on_the_output_layer_of_a_deeper_actor():
+    """With two hidden layers the retain bias is still added to the output layer only (not to
+    params[1], which is the output layer only when there is one hidden layer)."""
+    import dataclasses
+
+    from mbptt_mjx.learn.train import TrainConfig, make_train
+    from mbptt_mjx.experiments.organism import OrganismConfig, make_env
+
+    exp = OrganismConfig(gate_bias=2.0, memory_nodes=3)
+    actor = dataclasses.replace(exp.actor, hidden=(4, 5))
+    params = make_train(make_env(exp), actor, TrainConfig(batch_size=8, val_episodes=8)).init_one(jax.random.key(0)).params
+    assert len(params) == 3
+    np.testing.assert_array_equal(np.asarray(params[-1]["b"]), np.r_[np.zeros(2 + 3), -2.0 * np.ones(3)])
+    for layer in params[:-1]:
+        np.testing.assert_array_equal(np.asarray(layer["b"]), np.zeros(layer["b"].shape))
+
+
 def _plain_mgu(h, u):  # the formula as JAX would differentiate it on its own
     u_in, u_g = u[..., :M], u[..., M:]
     g = jax.nn.sigmoid(u_g)
