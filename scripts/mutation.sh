@@ -4,6 +4,7 @@
 #   bash scripts/mutation.sh            # every group below, in this order, one mutant at a time
 #   bash scripts/mutation.sh physics    # one group (memory, tasks, physics, learn, trainer, maze)
 #   bash scripts/mutation.sh report     # only rewrite assets/mutation/ from mutants/
+#   MUTATION_RESUME=1 bash scripts/mutation.sh trainer   # only the group's mutants with no result yet
 # Settings (files, tests, process isolation) are in pyproject.toml [tool.mutmut]; the
 # results accumulate in mutants/ (delete it after changing tests or code).
 set -euo pipefail
@@ -48,6 +49,19 @@ case "${1:-all}" in
 esac
 for g in "${groups[@]}"; do
   mapfile -t pats <<< "${GROUP[$g]}"
+  if [ -n "${MUTATION_RESUME:-}" ] && [ -d mutants ]; then
+    # mutmut re-runs every mutant named on its command line, results or not: name only the unchecked ones
+    mapfile -t pats < <(python - "${pats[@]}" <<'PY'
+import fnmatch, json, pathlib, sys
+for meta in sorted(pathlib.Path("mutants").glob("mbptt_mjx/**/*.py.meta")):
+    for name, code in json.loads(meta.read_text())["exit_code_by_key"].items():
+        if code is None and any(fnmatch.fnmatchcase(name, p) for p in sys.argv[1:]):
+            print(name)
+PY
+)
+    [ "${#pats[@]}" -eq 0 ] && { echo "$g: every mutant already checked"; continue; }
+    echo "$g: ${#pats[@]} unchecked mutants"
+  fi
   # one worker: the development machine has 2 cores shared with other jobs
   mutmut run --max-children "${MUTATION_CHILDREN:-1}" "${pats[@]}" || true
   # keep this group's results: mutmut forgets them when a test covering them changes
