@@ -279,6 +279,29 @@ def test_warmup_rises_linearly_from_zero_to_the_peak(schedule):
     np.testing.assert_allclose(steps, [0.0, 0.125, 0.25, 0.375, 0.5], rtol=1e-6, atol=1e-12)
 
 
+def test_adamw_decays_the_weights_in_the_training_step():
+    """One training step with AdamW is Adam's step plus lr * weight_decay * params (optax's default
+    decay, 1e-4): the step hands the parameters to the optimizer (AdamW cannot decay without them)."""
+    import inspect
+
+    import optax
+
+    env = OrganismEnv(PointMassBody(), OrganismTaskConfig(task="fixed"))
+    after = {}
+    for name in ("adam", "adamw"):
+        tc = TrainConfig(iterations=10, batch_size=8, val_episodes=8, lr=0.01, optimizer=name, schedule="constant",
+                         grad_clip=None)
+        tr = make_train(env, ActorConfig(hidden=(4,)), tc)
+        ts = tr.init_one(jax.random.key(0))
+        before = ts.params
+        after[name] = tr.update(ts)[0].params
+    decay = inspect.signature(optax.adamw).parameters["weight_decay"].default  # 1e-4 in optax 0.2
+    for a, w, p in zip(jax.tree_util.tree_leaves(after["adam"]), jax.tree_util.tree_leaves(after["adamw"]),
+                       jax.tree_util.tree_leaves(before)):
+        np.testing.assert_allclose(np.asarray(a) - np.asarray(w), 0.01 * decay * np.asarray(p), atol=1e-12)
+    assert any(np.any(np.asarray(p) != 0) for p in jax.tree_util.tree_leaves(before))
+
+
 def test_the_shortest_cosine_run_still_ends_at_the_final_rate():
     """iterations=2 (the least the cosine schedule can decay over): the second update is
     at the peak, and the rate after the run is lr x lr_final_ratio (catches the decay
@@ -382,3 +405,9 @@ def test_compiled_init_equals_the_eager_one_for_every_seed():
         np.testing.assert_array_equal(np.asarray(a), np.asarray(b)[:2])
     for a, b in zip(jax.tree_util.tree_leaves(tr.init(seeds)), jax.tree_util.tree_leaves(eager)):
         np.testing.assert_array_equal(np.asarray(a), np.asarray(b))
+    # either side of the int32 edge (the compiled path takes int32 seeds up to 2**31 - 1)
+    edge = [2**31 - 1, 2**31]
+    eager = jax.vmap(tr.init_one)(jnp.stack([jax.random.key(s) for s in edge]))
+    for i, s in enumerate(edge):
+        for a, b in zip(jax.tree_util.tree_leaves(tr.init([s])), jax.tree_util.tree_leaves(eager)):
+            np.testing.assert_array_equal(np.asarray(a)[0], np.asarray(b)[i])

@@ -44,6 +44,12 @@ MESH = textwrap.dedent("""
         assert len(states.obs.sharding.device_set) == n, (n, states.obs.sharding)
         # split along the batch, not copied to every device
         assert states.obs.addressable_shards[0].data.shape[0] == 16 // n, (n, states.obs.sharding)
+    # so is a QMC training batch (drawn through reset_uniform, not reset)
+    import dataclasses
+    tr = make_train(make_env(exp), exp.actor, dataclasses.replace(cfg, sampling="qmc"), devices=4)
+    states = jax.jit(tr.train_states)(jax.random.key(0))
+    assert states.obs.shape[0] == 16 and len(states.obs.sharding.device_set) == 4, states.obs.sharding
+    assert states.obs.addressable_shards[0].data.shape[0] == 4, states.obs.sharding
     # a set whose size is not a multiple of the devices (a monitor set, say) stays unsharded
     tr = make_train(make_env(exp), exp.actor, cfg, devices=4)
     odd = jax.jit(lambda k: tr.draw(k, 10))(jax.random.key(0))
