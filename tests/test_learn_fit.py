@@ -142,3 +142,13 @@ def test_start_from_gives_every_seed_the_parameters_and_a_fresh_optimizer_and_re
         start_from(opt, ts, {"w": jnp.ones((4, 3)), "b": jnp.ones(4)})
     with pytest.raises(ValueError, match="structure differs"):
         start_from(opt, ts, {"w": jnp.ones((3, 4))})
+
+
+def test_a_precompiled_fit_trains_exactly_as_a_plain_one(guarded_run):
+    """`fit(precompile=True)` (the first chunk and the validation and monitor passes compiled ahead of
+    time on background threads, from abstract shapes) gives the run of a plain `fit`, bit for bit:
+    the executables compiled ahead are the ones the loop would have compiled."""
+    trainer, ts, hist, _ = guarded_run
+    ts2, hist2 = fit(trainer, [0, 1], progress=False, precompile=True)
+    assert _same(ts2.params, ts.params)
+    assert hist2.validation_reward == hist.validation_reward and hist2.rollbacks == hist.rollbacks
