@@ -51,14 +51,7 @@ for g in "${groups[@]}"; do
   mapfile -t pats <<< "${GROUP[$g]}"
   if [ -n "${MUTATION_RESUME:-}" ] && [ -d mutants ]; then
     # mutmut re-runs every mutant named on its command line, results or not: name only the unchecked ones
-    mapfile -t pats < <(python - "${pats[@]}" <<'PY'
-import fnmatch, json, pathlib, sys
-for meta in sorted(pathlib.Path("mutants").glob("mbptt_mjx/**/*.py.meta")):
-    for name, code in json.loads(meta.read_text())["exit_code_by_key"].items():
-        if code is None and any(fnmatch.fnmatchcase(name, p) for p in sys.argv[1:]):
-            print(name)
-PY
-)
+    mapfile -t pats < <(python scripts/mutation_report.py --unchecked "${pats[@]}")
     [ "${#pats[@]}" -eq 0 ] && { echo "$g: every mutant already checked"; continue; }
     echo "$g: ${#pats[@]} unchecked mutants"
   fi

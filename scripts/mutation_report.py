@@ -1,6 +1,7 @@
 """Write the mutation-testing report (assets/mutation/) from mutmut's results in mutants/.
 
     python scripts/mutation_report.py --out assets/mutation PATTERN...
+    python scripts/mutation_report.py --unchecked PATTERN...   # the mutants with no result yet
 
 PATTERNs are the mutant-name globs that scripts/mutation.sh ran. Survivors
 listed in assets/mutation/equivalent.json ({mutant name: reason}) are counted
@@ -39,11 +40,36 @@ def diff_of(name: str) -> str:
     return "\n".join(line for line in r.stdout.splitlines() if line[:1] in "+-" and line[:3] not in ("+++", "---"))
 
 
+def latest_results(patterns: list[str]) -> dict[str, str]:
+    """{mutant: status} of every mutant matching `patterns` under mutants/.
+
+    mutmut forgets a mutant's result when a test that covers it changes; scripts/mutation.sh
+    therefore keeps a copy of the results after each group (mutants/snapshots/N-group/),
+    and a mutant's status is its latest checked one: the current results, else the
+    newest snapshot that has it."""
+    results: dict[str, str] = {}
+    sources = sorted(Path("mutants/snapshots").glob("*")) if Path("mutants/snapshots").is_dir() else []
+    for src in [*sources, Path("mutants/mbptt_mjx")]:
+        for meta in sorted(src.rglob("*.py.meta")):
+            for name, code in json.loads(meta.read_text())["exit_code_by_key"].items():
+                if any(fnmatch.fnmatchcase(name, p) for p in patterns):
+                    if code is not None or name not in results:
+                        results[name] = STATUS.get(code, "suspicious")
+    return results
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--out", default="assets/mutation")
+    ap.add_argument("--unchecked", action="store_true",
+                    help="only print the names of the matching mutants with no result yet (one per line)")
     ap.add_argument("patterns", nargs="+")
     args = ap.parse_args(argv)
+    if args.unchecked:
+        for name, status in sorted(latest_results(args.patterns).items()):
+            if status == "not checked":
+                print(name)
+        return 0
     out = Path(args.out)
     out.mkdir(parents=True, exist_ok=True)
     eq_path = out / "equivalent.json"
@@ -51,18 +77,7 @@ def main(argv: list[str] | None = None) -> int:
     later_path = out / "killed_later.json"
     killed_later = json.loads(later_path.read_text()) if later_path.exists() else {}
 
-    # mutmut forgets a mutant's result when a test that covers it changes; scripts/mutation.sh
-    # therefore keeps a copy of the results after each group (mutants/snapshots/N-group/),
-    # and a mutant's status is its latest checked one: the current results, else the
-    # newest snapshot that has it.
-    results: dict[str, str] = {}
-    sources = sorted(Path("mutants/snapshots").glob("*")) if Path("mutants/snapshots").is_dir() else []
-    for src in [*sources, Path("mutants/mbptt_mjx")]:
-        for meta in sorted(src.rglob("*.py.meta")):
-            for name, code in json.loads(meta.read_text())["exit_code_by_key"].items():
-                if any(fnmatch.fnmatchcase(name, p) for p in args.patterns):
-                    if code is not None or name not in results:
-                        results[name] = STATUS.get(code, "suspicious")
+    results = latest_results(args.patterns)
     if not results:
         print("no mutmut results for these patterns under mutants/", file=sys.stderr)
         return 1
