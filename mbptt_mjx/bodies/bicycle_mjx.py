@@ -56,6 +56,7 @@ with contextlib.redirect_stdout(sys.stderr):  # mujoco.mjx prints a Warp notice 
 
 from mbptt_mjx.bodies import bicycle_mjcf as mjcf_bike
 from mbptt_mjx.bodies.randlov import BikeState, heading
+from mbptt_mjx.env import safe_norm
 
 PARAMETER_SETS = mjcf_bike.PARAMETER_SETS
 CONTROL_DT = 0.01  # s, the task's control step (Randløv's dt)
@@ -202,19 +203,24 @@ class MJXBicycleBody:
         self.wheelbase = float(np.linalg.norm(front[:2] - rear[:2]))
 
     # ---- geometry ------------------------------------------------------------
-    def _contacts(self, qpos):
-        """(rear contact, front contact) (3,) each, in world coordinates, of the pose `qpos`."""
+    def _fork(self, qpos):
+        """(steer axis, a point of it, front wheel centre, front axle) in world coordinates, of the pose
+        `qpos` (the axes unit vectors)."""
         dt = qpos.dtype
         R = _quat_mat(qpos[3:7])
         p = qpos[:3]
-        y = jnp.array([0.0, 1.0, 0.0], dt)
-        rear = _contact_point(p, R @ y, self.rear_radius)
         axis = jnp.asarray(self._steer_axis, dt)
         anchor = jnp.asarray(self._steer_anchor, dt)
         theta = qpos[self.qadr["steer"]]
         centre = anchor + _rodrigues(axis, theta, jnp.asarray(self._front_centre, dt) - anchor)
-        front = _contact_point(p + R @ centre, R @ _rodrigues(axis, theta, y), self.front_radius)
-        return rear, front
+        return R @ axis, p + R @ anchor, p + R @ centre, R @ _rodrigues(axis, theta, jnp.array([0.0, 1.0, 0.0], dt))
+
+    def _contacts(self, qpos):
+        """(rear contact, front contact) (3,) each, in world coordinates, of the pose `qpos`."""
+        R = _quat_mat(qpos[3:7])
+        rear = _contact_point(qpos[:3], R @ jnp.array([0.0, 1.0, 0.0], qpos.dtype), self.rear_radius)
+        _, _, centre, axle = self._fork(qpos)
+        return rear, _contact_point(centre, axle, self.front_radius)
 
     def _rolling_velocity(self, qpos, forward, omega_dot, theta_dot):
         """qvel of the pose `qpos` moving at the settled ride's velocity `forward` (its rear wheel centre's,
@@ -226,18 +232,14 @@ class MJXBicycleBody:
         instead of its contact slides the rear tyre; either gives the contacts an impulse in the first
         step (a steer of 0.02 rad at the start knocked the self-stable benchmark bicycle over within a
         second, docs/bicycle_mjx.md)."""
-        dt = qpos.dtype
         R = _quat_mat(qpos[3:7])
         p = qpos[:3]
         rear, front = self._contacts(qpos)
-        heading_axis = forward / jnp.sqrt(jnp.sum(forward ** 2) + 1e-12)
-        up = jnp.array([0.0, 0.0, 1.0], dt)
-        w_roll = -omega_dot * heading_axis  # left positive = a negative rotation about the forward axis
-        axis = R @ jnp.asarray(self._steer_axis, dt)
-        anchor = p + R @ jnp.asarray(self._steer_anchor, dt)
-        axle = R @ _rodrigues(jnp.asarray(self._steer_axis, dt), qpos[self.qadr["steer"]], jnp.array([0.0, 1.0, 0.0], dt))
+        axis, anchor, _, axle = self._fork(qpos)
+        up = jnp.array([0.0, 0.0, 1.0], qpos.dtype)
+        w_roll = -omega_dot * (forward / safe_norm(forward))  # left positive = a negative rotation about the forward axis
         side = axle - jnp.dot(axle, up) * up  # the front tyre's sideways direction on the ground
-        side = side / jnp.sqrt(jnp.sum(side ** 2) + 1e-12)
+        side = side / safe_norm(side)
         # the front contact as a point of the fork: rear frame (rolling at the rear contact with velocity
         # `forward`, turning at yaw rate r) plus the steering; r makes its sideways velocity zero
         fixed = forward + jnp.cross(w_roll, front - rear) + theta_dot * jnp.cross(axis, front - anchor)
