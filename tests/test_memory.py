@@ -6,6 +6,7 @@ import numpy as np
 import pytest
 
 from mbptt_mjx.bodies.point_mass import PointMassBody
+from mbptt_mjx.env import State, replace
 from mbptt_mjx.tasks.organism import OrganismEnv, OrganismTaskConfig
 from mbptt_mjx.memory import CELLS, LSTMCarry, make_cell, retain_bias, with_memory
 
@@ -93,14 +94,10 @@ class _CounterEnv:
     obs_size, action_size = 1, 1
 
     def reset(self, key):
-        from mbptt_mjx.env import State
-
         z = jnp.zeros(())
         return State(body=z, task=z, obs=jnp.zeros((1,)), reward=z, done=jnp.asarray(False), t=jnp.asarray(0))
 
     def step(self, state, action):
-        from mbptt_mjx.env import replace
-
         return replace(state, obs=state.obs + action, t=state.t + 1)
 
 
