@@ -76,8 +76,9 @@ def _body_of(env: Any) -> Any:
 
 
 def throughput(system: str, body: str, batch: int, *, steps: int | None = None, device: str | None = None,
-               min_time: float = 1.0, max_repeats: int = 10, seed: int = 0) -> dict:
-    """One benchmark row (see the module docstring) for `system`'s default experiment on `body`."""
+               min_time: float = 1.0, max_repeats: int = 10, seed: int = 0, remat: bool = False) -> dict:
+    """One benchmark row (see the module docstring) for `system`'s default experiment on `body`;
+    `remat`: the gradient recomputes each control step (`rollout`'s `remat`)."""
     import jax
     import jax.numpy as jnp
 
@@ -97,7 +98,7 @@ def throughput(system: str, body: str, batch: int, *, steps: int | None = None, 
         return apply_actor(actor, p, obs)
 
     def mean_return(p, s):
-        _, traj = jax.vmap(lambda s0: rollout(env, policy, p, s0, horizon))(s)
+        _, traj = jax.vmap(lambda s0: rollout(env, policy, p, s0, horizon, remat=remat))(s)
         return jnp.mean(episode_return(traj))
 
     forward = jax.jit(mean_return)
@@ -113,6 +114,7 @@ def throughput(system: str, body: str, batch: int, *, steps: int | None = None, 
         "control_steps_per_s_forward": n / t_fwd,
         "control_steps_per_s_grad": n / t_grad,
         "grad_over_forward": t_grad / t_fwd,
+        "remat": remat,
         "substeps": substeps,
         "physics_steps_per_s_forward": None if substeps is None else n / t_fwd * substeps,
         "physics_steps_per_s_grad": None if substeps is None else n / t_grad * substeps,

@@ -70,6 +70,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--bicycle-bodies", default="analytic,mjx-randlov,mjx-benchmark", help="bicycle bodies")
     p.add_argument("--bicycle-batches", default="100", help="bicycle batch sizes (rides)")
     p.add_argument("--bicycle-steps", type=int, default=1000, help="control steps per bicycle ride")
+    p.add_argument("--bicycle-remat", action="store_true",
+                   help="bicycle rows: the gradient recomputes each control step (rollout's remat)")
     p.add_argument("--target", type=float, action="append",
                    help="time-to-target validation rewards (default 23.88 analytic; 23.0 mjx)")
     p.add_argument("--max-seconds", type=float, default=600, help="give up on a time-to-target after this")
@@ -151,10 +153,13 @@ def main(argv: list[str] | None = None) -> int:
             for b in [b for b in args.bicycle_bodies.split(",") if b]:
                 try:
                     row = bench.throughput("bicycle", b, n, steps=args.bicycle_steps, min_time=float("inf"),
-                                           max_repeats=3)
-                except ValueError as e:  # a batch this machine can't step (the row says why)
+                                           max_repeats=3, remat=args.bicycle_remat)
+                except Exception as e:  # a batch this machine can't step, or whose gradient outgrows its memory
+                    if not isinstance(e, ValueError) and "RESOURCE_EXHAUSTED" not in str(e):
+                        raise
                     row = {"system": "bicycle", "body": b, "batch": n, "steps": args.bicycle_steps,
-                           "device": bench.device_name(), "skipped": str(e)}
+                           "remat": args.bicycle_remat, "device": bench.device_name(),
+                           "skipped": str(e).splitlines()[0][:500]}
                 result["bicycle"].append(row)
                 checkpoint_partial()
     if "maze" in only:

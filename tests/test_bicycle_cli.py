@@ -67,9 +67,12 @@ def test_train_then_eval(capsys, tmp_path):
     out = tmp_path / "run"
     rc, stdout, err = run(capsys, "train", "--model", "analytic", "--iterations", "2", "--batch-size", "4",
                           "--steps", "20", "--val-episodes", "4", "--eval-every", "1", "--seeds", "2",
-                          "--out", str(out), "--no-progress", "--json", "--goal-angle", "0")
+                          "--out", str(out), "--no-progress", "--json", "--goal-angle", "0", "--remat")
     assert rc == 0, err
     metrics = json.loads((out / "metrics.json").read_text())
+    from mbptt_mjx import checkpoint as ckpt
+
+    assert ckpt.load_meta(ckpt.resolve(out))["train"]["remat"] is True  # --remat reached the training config
     assert metrics["curve"]["iteration"] == [1, 2]
     assert len(metrics["per_seed_final_validation_reward"]) == 2
     assert metrics["config"]["task"]["horizon"] == 20

@@ -220,3 +220,41 @@ def test_truncated_rollout_records_the_same_states_as_the_untruncated_one(mgu):
         assert a.shape == b.shape
         np.testing.assert_allclose(np.asarray(a), np.asarray(b), rtol=1e-12)
     assert np.asarray(cut.state.obs).shape == (H, env.obs_size)
+
+
+def _remat_count(jaxpr) -> int:
+    """Rematerialised (jax.checkpoint) regions in a jaxpr, nested ones included."""
+    return str(jaxpr).count("checkpoint[") + str(jaxpr).count("remat")
+
+
+def test_remat_gives_the_same_gradient_and_recomputes_each_step(mgu):
+    """`remat` changes only what the backward pass keeps: the gradient is the plain
+    one, with and without truncation, and the traced gradient holds a
+    jax.checkpoint region that the plain one lacks (catches `remat` ignored)."""
+    env, params, policy, states = mgu
+    s0 = jax.tree_util.tree_map(lambda x: x[0], states)
+    flat = lambda t: np.asarray(jax.flatten_util.ravel_pytree(t)[0])  # noqa: E731
+
+    def ret(p, truncate, remat):
+        return rollout(env, policy, p, s0, H, truncate=truncate, remat=remat)[1].reward.sum()
+
+    for truncate in (None, W):
+        plain = flat(jax.grad(ret)(params, truncate, False))
+        assert np.abs(plain).max() > 1e-3
+        np.testing.assert_allclose(flat(jax.grad(ret)(params, truncate, True)), plain, rtol=1e-10, atol=1e-13)
+    assert _remat_count(jax.make_jaxpr(jax.grad(ret), static_argnums=(1, 2))(params, None, False)) == 0
+    assert _remat_count(jax.make_jaxpr(jax.grad(ret), static_argnums=(1, 2))(params, None, True)) > 0
+
+
+def test_the_train_configs_remat_reaches_the_training_rollout(mgu):
+    """TrainConfig(remat=True) must put jax.checkpoint into the update (and only then)."""
+    from mbptt_mjx.learn.config import TrainConfig
+    from mbptt_mjx.learn.train import make_train
+
+    env = mgu[0]
+    counts = []
+    for remat in (False, True):
+        train = make_train(env, ActorConfig(hidden=(4,)), TrainConfig(batch_size=2, remat=remat), horizon=3,
+                           devices=1)
+        counts.append(_remat_count(jax.make_jaxpr(train.update)(train.init_one(jax.random.key(0)))))
+    assert counts[0] == 0 and counts[1] > 0

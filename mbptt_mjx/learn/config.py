@@ -28,6 +28,7 @@ class TrainConfig:
     val_episodes: int = 10_000  # size of the fixed validation set (drawn from val_seed)
     val_seed: int = 20231  # the same validation set for every run
     truncate: int | None = None  # truncated-BPTT window in steps (None: full BPTT)
+    remat: bool = False  # recompute each control step in the backward pass (jax.checkpoint): gradient memory of the States alone, not of every step's intermediates, for about one more forward pass
     sampling: str = dataclasses.field(default="iid", metadata={"choices": SAMPLINGS})  # training starts: i.i.d. draws, or "qmc": a randomly shifted scrambled Sobol point set
     # Divergence guard: after each chunk every seed is scored on a fixed *monitor* set
     # (not the validation set); a seed whose score fell more than `rollback` below its

@@ -27,18 +27,24 @@ def rollout(
     *,
     record: bool = False,
     truncate: int | None = None,
+    remat: bool = False,
 ) -> tuple[State, Trajectory]:
     """Run one episode of `horizon` control steps from `state` (unbatched).
 
     `truncate=W` cuts the gradient between windows of W steps (truncated BPTT;
-    the forward pass is unchanged). With `record` the trajectory holds every
-    State after each step.
+    the forward pass is unchanged). `remat` recomputes each control step's
+    internals in the backward pass (`jax.checkpoint`): the gradient then keeps
+    only the State between steps, not every step's intermediates (an MJX
+    body's are a thousand times larger), for about one more forward pass. With
+    `record` the trajectory holds every State after each step.
     """
 
     def step(s: State, _):
         nxt = env.step(s, policy(params, s.obs))
         return nxt, Trajectory(nxt.reward, nxt.done, nxt if record else None)
 
+    if remat:
+        step = jax.checkpoint(step)
     if truncate is None or truncate >= horizon:
         return jax.lax.scan(step, state, None, length=horizon)
     if horizon % truncate:

@@ -186,7 +186,7 @@ def make_train(env: Env, actor: ActorConfig, cfg: TrainConfig, horizon: int | No
 
     def returns(params: Any, states: State) -> tuple[jax.Array, jax.Array]:
         def one(s):
-            _, traj = rollout(env, policy, params, s, horizon, truncate=cfg.truncate)
+            _, traj = rollout(env, policy, params, s, horizon, truncate=cfg.truncate, remat=cfg.remat)
             return episode_return(traj), survival(traj)
 
         return jax.vmap(one)(states)
