@@ -90,6 +90,15 @@ def test_train_then_eval(capsys, tmp_path):
     assert rc == 2 and "already holds a run" in err
 
 
+def test_a_contact_time_constant_out_of_range_is_refused_before_the_run_folder(capsys, tmp_path):
+    rc, _, err = run(capsys, "train", "--body", "mjx-randlov", "--contact-timeconst", "0.004",
+                     "--out", str(tmp_path / "r"))
+    assert rc == 2 and "contact time constant must be between 0.01 s" in err and "got 0.004" in err
+    assert not (tmp_path / "r").exists()
+    rc, _, err = run(capsys, "train", "--contact-timeconst", "0.02", "--out", str(tmp_path / "r"))
+    assert rc == 2 and "the analytic body has no tyre contacts" in err
+
+
 def test_truncate_must_divide_steps(capsys, tmp_path):
     rc, _, err = run(capsys, "train", "--steps", "100", "--truncate", "30", "--out", str(tmp_path / "r"))
     assert rc == 2 and "--truncate 30 must divide --steps 100" in err

@@ -233,6 +233,26 @@ def test_bad_parameter_sets_and_options_are_refused():
         MJXBicycleBody("randlov", substeps=0)
     with pytest.raises(ValueError, match="unknown body 'mjx'; choose one of analytic, mjx-randlov, mjx-benchmark"):
         B.BicycleConfig(body="mjx")
+    with pytest.raises(ValueError, match=r"between 0.01 s \(2 timesteps of 0.005 s.*got 0.005"):
+        MJXBicycleBody("randlov", contact_timeconst=0.005)
+    with pytest.raises(ValueError, match="the analytic body has no tyre contacts.*0.02"):
+        B.BicycleConfig(body="analytic", contact_timeconst=0.02)
+
+
+def test_the_contact_time_constant_reaches_the_tyres_and_a_checkpoint():
+    """BicycleConfig.contact_timeconst builds a body whose tyre and ground contacts have it (and only
+    such a body: the default stays the stiffest, 2 timesteps); the config survives a checkpoint's JSON."""
+    cfg = B.BicycleConfig(body="mjx-randlov", contact_timeconst=0.02)
+    soft, stiff = B.make_env(cfg).body, B.make_env(B.BicycleConfig(body="mjx-randlov")).body
+    for body, want in ((soft, 0.02), (stiff, 0.01)):
+        m = body.mj_model
+        for geom in ("ground", "rear_wheel_tyre", "front_wheel_tyre"):
+            assert m.geom_solref[m.geom(geom).id][0] == pytest.approx(want)
+    assert soft.contact_timeconst == 0.02 and stiff.contact_timeconst == pytest.approx(0.01)
+    assert B.BicycleConfig.from_json(cfg.to_json()) == cfg
+    old = B.BicycleConfig(body="mjx-randlov").to_json()
+    del old["contact_timeconst"]  # a checkpoint written before the option existed
+    assert B.BicycleConfig.from_json(old).contact_timeconst is None
 
 
 # ---- the CLI ---------------------------------------------------------------------

@@ -145,13 +145,18 @@ class MJXBicycleBody:
     randlov, 5 m/s for benchmark); `substeps`: `mjx.step` calls per 0.01 s
     control step; `solver_iterations`, `ls_iterations`: MJX's Newton solver
     (1 iteration: reverse-differentiable); `lean_rate`: the rider servo's
-    natural frequency (rad/s; None: the model's 300).
+    natural frequency (rad/s; None: the model's 300); `contact_timeconst`: the tyre
+    contacts' time constant (s, solref[0], critically damped; None: 2 timesteps, the
+    stiffest MuJoCo allows). Stiff contacts make the gradient of a long ride explode
+    (docs/bicycle_mjx.md, "Why BPTT through the MJX bicycle is hard"); 0.02 s,
+    MuJoCo's default, keeps it bounded.
     """
 
     max_cpu_rides = MAX_CPU_RIDES
 
     def __init__(self, params: str = "randlov", *, speed: float | None = None, substeps: int = 2,
-                 solver_iterations: int = 1, ls_iterations: int = 4, lean_rate: float | None = 30.0):
+                 solver_iterations: int = 1, ls_iterations: int = 4, lean_rate: float | None = 30.0,
+                 contact_timeconst: float | None = None):
         import mujoco
 
         from mbptt_mjx.bodies import bicycle_linear
@@ -169,7 +174,12 @@ class MJXBicycleBody:
         if not (0 < self.speed <= 20):
             raise ValueError(f"speed must be in (0, 20] m/s, got {speed!r}")
         dt = CONTROL_DT / substeps
-        spec = spec.replace(speed=self.speed).with_contact(timestep=dt, solref=(max(0.002, 2 * dt), 1.0))
+        stiffest = max(0.002, 2 * dt)
+        if contact_timeconst is not None and not (stiffest <= contact_timeconst <= 1.0):
+            raise ValueError(f"contact time constant must be between {stiffest:g} s (2 timesteps of "
+                             f"{dt:g} s: MuJoCo stiffens no further) and 1 s, got {contact_timeconst!r}")
+        self.contact_timeconst = stiffest if contact_timeconst is None else float(contact_timeconst)
+        spec = spec.replace(speed=self.speed).with_contact(timestep=dt, solref=(self.contact_timeconst, 1.0))
         if lean_rate is not None:
             spec = spec.replace(lean_kp=spec.rider.mass * lean_rate ** 2, lean_kv=None)
         self.name = f"mjx-{params}"

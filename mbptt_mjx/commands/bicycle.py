@@ -124,6 +124,9 @@ def add_task_options(p: argparse.ArgumentParser) -> None:
                                                     "goal_distance", "goal_angle", "goal_radius", "lean_noise"),
                              types={"goal_angle": _angle})
     g.add_argument("--steps", type=common.positive_int, default=task.horizon, help="steps per training ride (0.01 s each)")
+    g.add_argument("--contact-timeconst", type=common.positive_float, metavar="S",
+                   help="MJX bodies: the tyre contacts' time constant in s (default: the stiffest, 0.01 s; 0.02, "
+                        "MuJoCo's default, keeps the gradient of long rides bounded: docs/bicycle_mjx.md)")
 
 
 def experiment_config(args: argparse.Namespace):
@@ -137,7 +140,7 @@ def experiment_config(args: argparse.Namespace):
             goal_angle=args.goal_angle, goal_radius=args.goal_radius, horizon=args.steps,
             lean_noise=args.lean_noise,
         )
-        return BicycleConfig(body=args.body, task=task)
+        return BicycleConfig(body=args.body, task=task, contact_timeconst=args.contact_timeconst)
     except ValueError as e:
         raise CLIError(str(e)) from None
 
@@ -213,7 +216,10 @@ def cmd_train(args: argparse.Namespace) -> int:
     if args.remat:
         cfg = dataclasses.replace(cfg, remat=True)
     seeds = common.train_seeds(args)
-    env = make_env(exp)
+    try:
+        env = make_env(exp)
+    except ValueError as e:  # a body setting out of range (the contact time constant)
+        raise CLIError(str(e)) from None
     try:  # seeds are vmapped: every seed's batch, validation and monitor rides are stepped at once
         for what, n in (("--batch-size", cfg.batch_size), ("--val-episodes", cfg.val_episodes),
                         ("the divergence guard's monitor set", cfg.monitor_episodes if cfg.rollback else 0)):

@@ -33,10 +33,14 @@ class BicycleConfig:
     body: str = "analytic"  # one of BODIES
     task: BicycleTaskConfig = BicycleTaskConfig()
     actor: ActorConfig = THESIS_ACTOR
+    contact_timeconst: float | None = None  # MJX bodies: the tyre contacts' time constant (s); None: the stiffest, 2 timesteps (10 ms)
 
     def __post_init__(self):
         if self.body not in BODIES:
             raise ValueError(f"unknown body {self.body!r}; choose one of {', '.join(BODIES)}")
+        if self.contact_timeconst is not None and self.body == "analytic":
+            raise ValueError(f"the analytic body has no tyre contacts: a contact time constant "
+                             f"({self.contact_timeconst!r} s) needs an MJX body ({', '.join(BODIES[1:])})")
 
     def to_json(self) -> dict:
         d = dataclasses.asdict(self)
@@ -59,21 +63,22 @@ class BicycleConfig:
 
 
 def make_body(name: str, cfg: BicycleTaskConfig = BicycleTaskConfig(),
-              params: phys.BicycleParams = phys.BicycleParams()) -> Any:
+              params: phys.BicycleParams = phys.BicycleParams(), contact_timeconst: float | None = None) -> Any:
     """The body `name`. The analytic body takes the task's physics options (wheelbase, chord, clip_omega);
-    an MJX body has none of them (its bicycle is a rigid-body model: a fallen bicycle lies on the ground)."""
+    an MJX body has none of them (its bicycle is a rigid-body model: a fallen bicycle lies on the ground),
+    but takes its tyre contacts' time constant (`MJXBicycleBody`'s `contact_timeconst`)."""
     if name == "analytic":
         return phys.RandlovBody(params, wheelbase=cfg.wheelbase, chord=cfg.chord, clip_omega=cfg.clip_omega)
     if name in ("mjx-randlov", "mjx-benchmark"):
-        return _mjx_body(name.removeprefix("mjx-"), bool(jax.config.jax_enable_x64))
+        return _mjx_body(name.removeprefix("mjx-"), bool(jax.config.jax_enable_x64), contact_timeconst)
     raise ValueError(f"unknown body {name!r}; choose one of {', '.join(BODIES)}")
 
 
 @functools.lru_cache(maxsize=None)
-def _mjx_body(params: str, x64: bool):  # one body per parameter set and precision (building settles a ride)
+def _mjx_body(params: str, x64: bool, contact_timeconst: float | None):  # one body per set-up (building settles a ride)
     from mbptt_mjx.bodies.bicycle_mjx import MJXBicycleBody
 
-    return MJXBicycleBody(params)
+    return MJXBicycleBody(params, contact_timeconst=contact_timeconst)
 
 
 def task_params(body: Any, params: phys.BicycleParams = phys.BicycleParams()) -> phys.BicycleParams:
@@ -100,7 +105,7 @@ def check_rides(body: Any, rides: int, what: str) -> None:
 
 
 def make_env(cfg: BicycleConfig, params: phys.BicycleParams = phys.BicycleParams()) -> BicycleEnv:
-    body = make_body(cfg.body, cfg.task, params)
+    body = make_body(cfg.body, cfg.task, params, cfg.contact_timeconst)
     return BicycleEnv(body, cfg.task, task_params(body, params))
 
 
