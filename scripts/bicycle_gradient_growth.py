@@ -15,9 +15,9 @@ Controllers: on the analytic body the first seed of `--checkpoint` (a run
 trained on it; default the committed goal90 run); on an MJX body the linear
 roll/steer controller kp = 2, a = 2.5, b = 0.3, kd = 0.3 of
 scripts/bicycle_linear_controllers.py (it balances all 16 of its randomised
-rides on both MJX bodies), held in the thesis actor's shortcut weights from
-the observations to the torque output; every other weight keeps the actor's
-N(0, 0.001) initialisation (seed 0).
+rides on both MJX bodies), held in the thesis actor's shortcut weights
+(`experiments.bicycle.linear_controller_params`). Each MJX body is measured
+with each of `--contact-timeconsts` (the tyres' contact stiffness).
 
     python scripts/bicycle_gradient_growth.py --out assets/bicycle/gradient_growth.json
 """
@@ -35,25 +35,9 @@ sys.path.insert(0, str(ROOT))
 KP, A, B, KD = 2.0, 2.5, 0.3, 0.3  # the linear controller (scripts/bicycle_linear_controllers.py's units)
 
 
-def linear_controller_params(actor, obs_size: int, action_size: int):
-    """The thesis actor (dense shortcuts, tanh output) holding the linear controller: its output
-    layer's rows for the first four observations carry the torque gains."""
-    import jax
-    import jax.numpy as jnp
-    import numpy as np
-
-    from mbptt_mjx.policy import init_actor
-
-    params = init_actor(jax.random.key(0), actor, obs_size, action_size)
-    w = np.asarray(params[-1]["w"]).copy()
-    w[:4, 0] = [KP * A / 20.0, KP * B / 2.0, -KP * np.pi / 8.0, -KD / 2.0]
-    params[-1] = dict(params[-1], w=jnp.asarray(w))
-    return params
-
-
-def controller(body: str, checkpoint: str):
-    """(env, policy, params, what) for `body`."""
-    from mbptt_mjx.experiments.bicycle import BicycleConfig, make_env
+def controller(body: str, checkpoint: str, timeconst: float | None = None):
+    """(env, policy, params, what) for `body` (an MJX body's tyre contacts with time constant `timeconst`)."""
+    from mbptt_mjx.experiments.bicycle import BicycleConfig, linear_controller_params, linear_gains, make_env
     from mbptt_mjx.policy import apply_actor
 
     if body == "analytic":
@@ -65,14 +49,15 @@ def controller(body: str, checkpoint: str):
         train, ts, _ = load_checkpoint(checkpoint, lambda meta: bicycle_cmd.rebuild(meta, expect_body="analytic"))
         params = jax.tree_util.tree_map(lambda x: x[0], ts.params)
         return train.env, train.policy, params, f"first seed of {checkpoint}"
-    exp = BicycleConfig(body=body)
+    exp = BicycleConfig(body=body, contact_timeconst=timeconst)
     env = make_env(exp)
-    params = linear_controller_params(exp.actor, env.obs_size, env.action_size)
+    params = linear_controller_params(exp, env, linear_gains(KP, A, B, KD))
     return env, (lambda p, o: apply_actor(exp.actor, p, o)), params, \
         f"linear controller kp={KP}, a={A}, b={B}, kd={KD} in the thesis actor"
 
 
-def growth(body: str, rides: int, steps: int, marks: list[int], checkpoint: str) -> dict:
+def growth(body: str, rides: int, steps: int, marks: list[int], checkpoint: str,
+           timeconst: float | None = None) -> dict:
     import jax
     import jax.numpy as jnp
     import numpy as np
@@ -80,7 +65,7 @@ def growth(body: str, rides: int, steps: int, marks: list[int], checkpoint: str)
     from mbptt_mjx.experiments.bicycle import evaluate
     from mbptt_mjx.learn.rollout import rollout
 
-    env, policy, params, what = controller(body, checkpoint)
+    env, policy, params, what = controller(body, checkpoint, timeconst)
     keys = jax.random.split(jax.random.key(3), rides)
     states = jax.vmap(env.reset)(keys)
     at = jnp.asarray(marks) - 1
@@ -98,7 +83,7 @@ def growth(body: str, rides: int, steps: int, marks: list[int], checkpoint: str)
     dt = float(env.params.dt)
     # the median's growth rate over the marks: a least-squares line through log(median) against time
     rate = float(np.polyfit(np.asarray(marks) * dt, np.log(med), 1)[0])
-    return {"body": body, "controller": what, "rides": rides, "steps": steps, "marks": marks,
+    return {"body": body, "contact_timeconst": getattr(env.body, "contact_timeconst", None), "controller": what, "rides": rides, "steps": steps, "marks": marks,
             "balanced_fraction": float(balanced.mean()), "norms": norms.tolist(),
             "median": med.tolist(), "largest": norms.max(axis=0).tolist(),
             "median_growth_per_s": rate, "wall_s": time.perf_counter() - t0}
@@ -112,6 +97,9 @@ def main(argv: list[str] | None = None) -> int:
                    help="comma-separated steps k: the gradient of the return up to step k (the last is the ride's length)")
     p.add_argument("--checkpoint", default=str(ROOT / "assets" / "bicycle" / "goal90"),
                    help="the analytic body's controller: a run folder or checkpoint trained on it")
+    p.add_argument("--contact-timeconsts", default="default,0.02",
+                   help="MJX bodies: comma-separated tyre contact time constants in s, each a row ('default': "
+                        "the body's, 2 timesteps)")
     p.add_argument("--out", help="write the results as JSON (atomically)")
     args = p.parse_args(argv)
     from mbptt_mjx.experiments.bicycle import BODIES
@@ -127,11 +115,19 @@ def main(argv: list[str] | None = None) -> int:
     if not marks or marks[0] <= 0 or args.rides <= 0:
         p.error(f"--marks must be positive step counts and --rides positive, got {args.marks!r} and {args.rides}")
 
+    try:
+        timeconsts = [None if t == "default" else float(t) for t in args.contact_timeconsts.split(",") if t]
+    except ValueError:
+        p.error(f"--contact-timeconsts must be 'default' or numbers (s), got {args.contact_timeconsts!r}")
     rows = []
-    for body in bodies:
-        row = growth(body, args.rides, marks[-1], marks, args.checkpoint)
+    for body, tc in [(b, t) for b in bodies for t in ([None] if b == "analytic" else timeconsts)]:
+        try:
+            row = growth(body, args.rides, marks[-1], marks, args.checkpoint, tc)
+        except ValueError as e:
+            p.error(str(e))
         rows.append(row)
-        print(f"{body}: {row['balanced_fraction']:.0%} of {args.rides} rides balanced; gradient norm at steps "
+        where = "" if row["contact_timeconst"] is None else f" (contact time constant {row['contact_timeconst']:g} s)"
+        print(f"{body}{where}: {row['balanced_fraction']:.0%} of {args.rides} rides balanced; gradient norm at steps "
               f"{marks}: median {[f'{x:.3g}' for x in row['median']]}, largest "
               f"{[f'{x:.3g}' for x in row['largest']]} (median grows {row['median_growth_per_s']:.2f}/s)", flush=True)
     if args.out:

@@ -15,6 +15,12 @@ mean upright steps. A reference for training (docs/bicycle_mjx.md): what a
 four-gain controller does, with no learning.
 
     python scripts/bicycle_linear_controllers.py --body mjx-randlov --out assets/bicycle/linear_controllers_mjx-randlov.json
+
+With --write-checkpoint DIR it rides nothing and writes a run folder whose actor
+is one such controller (--gains), a start for BPTT:
+
+    python scripts/bicycle_linear_controllers.py --body mjx-randlov --contact-timeconst 0.02 --write-checkpoint runs/linear_randlov
+    mbptt bicycle train --body mjx-randlov --contact-timeconst 0.02 --init-from runs/linear_randlov ...
 """
 
 from __future__ import annotations
@@ -30,15 +36,60 @@ B = (0.0, 0.3, 1.0)  # steer wanted per rad/s of roll rate
 KD = (0.1, 0.3, 1.0)  # N m per rad/s of steering rate
 
 
+def write_checkpoint(out: str, body: str, gains: list[float], contact_timeconst: float | None = None) -> None:
+    """A run folder `out` holding one checkpoint (iteration 0, seed 0) of a bicycle run on `body` whose actor
+    is the linear controller `gains` = (kp, a, b, kd) (`experiments.bicycle.linear_controller_params`)."""
+    import dataclasses
+    from pathlib import Path
+
+    from mbptt_mjx import checkpoint as ckpt
+    from mbptt_mjx.experiments.bicycle import (BicycleConfig, default_train_config, linear_controller_params,
+                                               linear_gains, make_env)
+    from mbptt_mjx.learn.fit import History
+    from mbptt_mjx.learn.train import make_train, start_from
+
+    if Path(out).exists() and any(Path(out).iterdir()):
+        raise FileExistsError(f"{out} exists and is not empty: choose a new folder")
+    exp = BicycleConfig(body=body, contact_timeconst=contact_timeconst)
+    env = make_env(exp)
+    cfg = default_train_config(exp)
+    train = make_train(env, exp.actor, cfg, devices=1)
+    ts = start_from(train.optimizer, train.init([0]), linear_controller_params(exp, env, linear_gains(*gains)))
+    meta = {"experiment": "bicycle", "config": exp.to_json(), "seeds": [0], "iteration": 0,
+            "train": dataclasses.asdict(cfg), "actor": dataclasses.asdict(exp.actor), "history": History().to_json(),
+            "linear_controller": dict(zip(("kp", "a", "b", "kd"), gains))}
+    Path(out).mkdir(parents=True, exist_ok=True)
+    ckpt.save(ckpt.checkpoint_path(out, 0), ts, meta)
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--body", default="mjx-randlov", help="bicycle body (analytic, mjx-randlov, mjx-benchmark)")
     p.add_argument("--rides", type=int, default=16, help="rides per controller (randomised starts, seed 0)")
     p.add_argument("--steps", type=int, default=1000, help="control steps per ride (0.01 s each)")
     p.add_argument("--out", help="write the results as JSON (atomically)")
+    p.add_argument("--write-checkpoint", metavar="DIR",
+                   help="ride no grid: write a run folder DIR whose checkpoint holds the controller --gains in the "
+                        "thesis actor (a start for `mbptt bicycle train --init-from DIR`), and exit")
+    p.add_argument("--gains", default="2,2.5,0.3,0.3", help="--write-checkpoint: the controller's kp,a,b,kd")
+    p.add_argument("--contact-timeconst", type=float,
+                   help="--write-checkpoint: the MJX body's tyre contact time constant (s) recorded with it")
     args = p.parse_args(argv)
     if args.rides <= 0 or args.steps <= 0:
         p.error(f"--rides and --steps must be positive, got {args.rides} and {args.steps}")
+    if args.write_checkpoint:
+        try:
+            gains = [float(x) for x in args.gains.split(",")]
+        except ValueError:
+            gains = []
+        if len(gains) != 4:
+            p.error(f"--gains must be four numbers kp,a,b,kd, got {args.gains!r}")
+        try:
+            write_checkpoint(args.write_checkpoint, args.body, gains, args.contact_timeconst)
+        except (ValueError, FileExistsError) as e:
+            p.error(str(e))
+        print(f"wrote {args.write_checkpoint}: the linear controller kp,a,b,kd = {gains} on {args.body}")
+        return 0
 
     import jax
     import jax.numpy as jnp

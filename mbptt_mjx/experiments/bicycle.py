@@ -183,6 +183,35 @@ def summarise(outcomes: dict) -> dict:
     }
 
 
+def linear_gains(kp: float, a: float, b: float, kd: float) -> list[float]:
+    """The weights, on the task's first four observations [tanh(10 omega), tanh(omega_dot),
+    tanh(theta / (pi/4)), tanh(theta_dot)], of the torque output a0 = T / 2 of the linear roll/steer
+    controller T = kp (a omega + b omega_dot - theta) - kd theta_dot (small-signal: each tanh is
+    linearised), which steers into a fall through a steering servo."""
+    import math
+
+    return [kp * a / 20.0, kp * b / 2.0, -kp * math.pi / 8.0, -kd / 2.0]
+
+
+def linear_controller_params(exp: BicycleConfig, env: BicycleEnv, gains: list[float], seed: int = 0) -> Any:
+    """The experiment's actor (the thesis's: dense shortcuts, tanh outputs) holding a linear controller:
+    its output layer's rows for the first len(`gains`) observations carry `gains` into the torque output
+    (see :func:`linear_gains`); every other weight keeps the actor's initialisation from `seed` (the thesis
+    actor's N(0, 0.001): the hidden layers start near silent). A start for BPTT (`train --init-from`)."""
+    import numpy as np
+
+    from mbptt_mjx.policy import init_actor
+
+    if not exp.actor.shortcuts:
+        raise ValueError("a linear controller needs an actor with shortcut connections (the output layer sees "
+                         "the observations)")
+    params = init_actor(jax.random.key(seed), exp.actor, env.obs_size, env.action_size)
+    w = np.asarray(params[-1]["w"]).copy()
+    w[:len(gains), 0] = gains
+    params[-1] = dict(params[-1], w=jnp.asarray(w))
+    return params
+
+
 def default_train_config(exp: BicycleConfig | None = None):
     """Defaults for bicycle BPTT (docs/bicycle.md says how they were chosen):
     batch 100 rides, Adam, the gradient's global norm clipped (long horizons
