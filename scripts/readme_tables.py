@@ -64,7 +64,8 @@ def organism_table(rel: str) -> str:
 
 
 # first file first: bench_gpu_h100.json also holds MJX rows of the earlier body (velocity servo, 2 substeps)
-THROUGHPUT_FILES = ["bench/bench_cpu.json", "bench/bench_bicycle_mjx_cpu.json", "bench/bench_gpu_h100_mjx.json", "bench/bench_gpu_h100.json"]
+THROUGHPUT_FILES = ["bench/bench_cpu.json", "bench/bench_bicycle_mjx_cpu.json", "bench/bench_gpu_h100_mjx.json", "bench/bench_gpu_h100.json",
+                    "bench/bench_bicycle_mjx_h200.json"]
 
 
 def throughput_table() -> str:
@@ -93,6 +94,7 @@ def time_to_target_table() -> str:
         runs += [(r, rel) for r in _load(rel)["time_to_target"]]
     for m in _load("bench/ttt_mjx_gpu.json")["machines"].values():
         runs += [(r, "bench/ttt_mjx_gpu.json") for r in m["runs"]]
+    runs += [(r, "bench/ttt_h200.json") for r in _load("bench/ttt_h200.json")["time_to_target"]]
     for r, rel in runs:
         o = r.get("overrides") or {}
         settings = "training defaults" if not o else ", ".join(f"{k}={v}" for k, v in o.items())
