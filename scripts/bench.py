@@ -18,7 +18,9 @@ Sections (``--only a,b``; default all that the machine allows):
 * ``bicycle``: the bicycle's control steps/s (and, for the MJX bodies,
   `mjx.step` calls/s) forward and with gradients, on ``--bicycle-bodies``
   (analytic, mjx-randlov, mjx-benchmark) at ``--bicycle-batches`` rides of
-  ``--bicycle-steps`` control steps;
+  ``--bicycle-steps`` control steps (``--bicycle-remat``: the gradient recomputes
+  each control step, so that large MJX batches fit; a row whose gradient does not
+  fit the device's memory is recorded as ``skipped``);
 * ``maze``: wall time of the full tabular table 3.2;
 * ``render``: frames per second of `mbptt render`'s organism scene at each
   ``--render-sizes`` (render only, and with the mp4 encoding;

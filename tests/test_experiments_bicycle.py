@@ -74,3 +74,58 @@ def test_the_mjx_bodies_refuse_cpu_batches_that_would_hang(capsys):
                  "--iterations", "1", "--no-progress"]) == 2
     err = capsys.readouterr()[1]
     assert "--batch-size 100 x 6 seeds steps 600 rides at once" in err and "at most 512" in err and "GPU" in err
+
+
+def test_a_linear_controller_rides_in_the_thesis_actor_and_starts_a_run(tmp_path, capsys):
+    """linear_controller_params holds the gains in the output layer's shortcut rows (the actor's
+    torque is tanh of the linear controller, up to the near-silent hidden layers; the lean output
+    stays near 0); the script's run folder is a start that `train --init-from` takes, every seed
+    starting exactly from those parameters."""
+    import importlib.util
+    import json
+    from pathlib import Path
+
+    import jax
+    import jax.numpy as jnp
+    import pytest
+
+    from mbptt_mjx import checkpoint as ckpt
+    from mbptt_mjx.cli import main
+    from mbptt_mjx.experiments.bicycle import linear_controller_params, linear_gains
+    from mbptt_mjx.policy import ActorConfig, apply_actor
+
+    exp = BicycleConfig()
+    env = make_env(exp)
+    gains = linear_gains(2.0, 2.5, 0.3, 0.3)
+    np.testing.assert_allclose(gains, [0.25, 0.3, -np.pi / 4, -0.15], rtol=1e-12)
+    params = linear_controller_params(exp, env, gains)
+    for obs in (jnp.array([0.3, -0.2, 0.1, 0.05, 0.7, 0.7]), jnp.array([-0.5, 0.4, -0.3, 0.2, -1.0, 0.0])):
+        torque, lean = np.asarray(apply_actor(exp.actor, params, obs))
+        assert torque == pytest.approx(np.tanh(np.dot(gains, np.asarray(obs[:4]))), abs=2e-3)
+        assert abs(lean) < 2e-3
+    with pytest.raises(ValueError, match="shortcut connections"):
+        linear_controller_params(BicycleConfig(actor=ActorConfig(hidden=(4,))), env, gains)
+
+    root = Path(__file__).resolve().parents[1]
+    spec = importlib.util.spec_from_file_location("lin", root / "scripts" / "bicycle_linear_controllers.py")
+    script = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(script)
+    start = tmp_path / "lin"
+    script.write_checkpoint(str(start), "analytic", [2.0, 2.5, 0.3, 0.3])
+    with pytest.raises(FileExistsError, match="not empty"):
+        script.write_checkpoint(str(start), "analytic", [2.0, 2.5, 0.3, 0.3])
+    assert ckpt.load_meta(ckpt.resolve(start))["linear_controller"] == {"kp": 2.0, "a": 2.5, "b": 0.3, "kd": 0.3}
+    out = tmp_path / "run"
+    rc = main(["bicycle", "train", "--init-from", str(start), "--iterations", "1", "--batch-size", "2", "--steps",
+               "5", "--val-episodes", "2", "--eval-every", "1", "--seeds", "2", "--lr", "1e-12", "--out", str(out),
+               "--no-progress"])
+    assert rc == 0, capsys.readouterr().err
+    trained = json.loads((out / "metrics.json").read_text())
+    assert trained["init_from"]["checkpoint"].startswith(str(start))
+    from mbptt_mjx.commands import bicycle as cmd
+    from mbptt_mjx.commands.common import load_checkpoint
+
+    _, ts, _ = load_checkpoint(str(out), cmd.rebuild)
+    for seed in range(2):  # one update at lr 1e-12 leaves each seed where the linear start put it
+        for a, b in zip(jax.tree_util.tree_leaves(params), jax.tree_util.tree_leaves(ts.params)):
+            np.testing.assert_allclose(np.asarray(b[seed]), np.asarray(a), atol=1e-9)
