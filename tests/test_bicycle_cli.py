@@ -67,9 +67,12 @@ def test_train_then_eval(capsys, tmp_path):
     out = tmp_path / "run"
     rc, stdout, err = run(capsys, "train", "--model", "analytic", "--iterations", "2", "--batch-size", "4",
                           "--steps", "20", "--val-episodes", "4", "--eval-every", "1", "--seeds", "2",
-                          "--out", str(out), "--no-progress", "--json", "--goal-angle", "0")
+                          "--out", str(out), "--no-progress", "--json", "--goal-angle", "0", "--remat")
     assert rc == 0, err
     metrics = json.loads((out / "metrics.json").read_text())
+    from mbptt_mjx import checkpoint as ckpt
+
+    assert ckpt.load_meta(ckpt.resolve(out))["train"]["remat"] is True  # --remat reached the training config
     assert metrics["curve"]["iteration"] == [1, 2]
     assert len(metrics["per_seed_final_validation_reward"]) == 2
     assert metrics["config"]["task"]["horizon"] == 20
@@ -85,6 +88,15 @@ def test_train_then_eval(capsys, tmp_path):
 
     rc, _, err = run(capsys, "train", "--iterations", "1", "--out", str(out))
     assert rc == 2 and "already holds a run" in err
+
+
+def test_a_contact_time_constant_out_of_range_is_refused_before_the_run_folder(capsys, tmp_path):
+    rc, _, err = run(capsys, "train", "--body", "mjx-randlov", "--contact-timeconst", "0.004",
+                     "--out", str(tmp_path / "r"))
+    assert rc == 2 and "contact time constant must be between 0.01 s" in err and "got 0.004" in err
+    assert not (tmp_path / "r").exists()
+    rc, _, err = run(capsys, "train", "--contact-timeconst", "0.02", "--out", str(tmp_path / "r"))
+    assert rc == 2 and "the analytic body has no tyre contacts" in err
 
 
 def test_truncate_must_divide_steps(capsys, tmp_path):

@@ -33,10 +33,14 @@ class BicycleConfig:
     body: str = "analytic"  # one of BODIES
     task: BicycleTaskConfig = BicycleTaskConfig()
     actor: ActorConfig = THESIS_ACTOR
+    contact_timeconst: float | None = None  # MJX bodies: the tyre contacts' time constant (s); None: the stiffest, 2 timesteps (10 ms)
 
     def __post_init__(self):
         if self.body not in BODIES:
             raise ValueError(f"unknown body {self.body!r}; choose one of {', '.join(BODIES)}")
+        if self.contact_timeconst is not None and self.body == "analytic":
+            raise ValueError(f"the analytic body has no tyre contacts: a contact time constant "
+                             f"({self.contact_timeconst!r} s) needs an MJX body ({', '.join(BODIES[1:])})")
 
     def to_json(self) -> dict:
         d = dataclasses.asdict(self)
@@ -59,21 +63,22 @@ class BicycleConfig:
 
 
 def make_body(name: str, cfg: BicycleTaskConfig = BicycleTaskConfig(),
-              params: phys.BicycleParams = phys.BicycleParams()) -> Any:
+              params: phys.BicycleParams = phys.BicycleParams(), contact_timeconst: float | None = None) -> Any:
     """The body `name`. The analytic body takes the task's physics options (wheelbase, chord, clip_omega);
-    an MJX body has none of them (its bicycle is a rigid-body model: a fallen bicycle lies on the ground)."""
+    an MJX body has none of them (its bicycle is a rigid-body model: a fallen bicycle lies on the ground),
+    but takes its tyre contacts' time constant (`MJXBicycleBody`'s `contact_timeconst`)."""
     if name == "analytic":
         return phys.RandlovBody(params, wheelbase=cfg.wheelbase, chord=cfg.chord, clip_omega=cfg.clip_omega)
     if name in ("mjx-randlov", "mjx-benchmark"):
-        return _mjx_body(name.removeprefix("mjx-"), bool(jax.config.jax_enable_x64))
+        return _mjx_body(name.removeprefix("mjx-"), bool(jax.config.jax_enable_x64), contact_timeconst)
     raise ValueError(f"unknown body {name!r}; choose one of {', '.join(BODIES)}")
 
 
 @functools.lru_cache(maxsize=None)
-def _mjx_body(params: str, x64: bool):  # one body per parameter set and precision (building settles a ride)
+def _mjx_body(params: str, x64: bool, contact_timeconst: float | None):  # one body per set-up (building settles a ride)
     from mbptt_mjx.bodies.bicycle_mjx import MJXBicycleBody
 
-    return MJXBicycleBody(params)
+    return MJXBicycleBody(params, contact_timeconst=contact_timeconst)
 
 
 def task_params(body: Any, params: phys.BicycleParams = phys.BicycleParams()) -> phys.BicycleParams:
@@ -100,7 +105,7 @@ def check_rides(body: Any, rides: int, what: str) -> None:
 
 
 def make_env(cfg: BicycleConfig, params: phys.BicycleParams = phys.BicycleParams()) -> BicycleEnv:
-    body = make_body(cfg.body, cfg.task, params)
+    body = make_body(cfg.body, cfg.task, params, cfg.contact_timeconst)
     return BicycleEnv(body, cfg.task, task_params(body, params))
 
 
@@ -176,6 +181,35 @@ def summarise(outcomes: dict) -> dict:
         "mean_return": float(np.mean(outcomes["return"])),
         "mean_tanh_return": float(np.mean(outcomes["tanh_return"])),
     }
+
+
+def linear_gains(kp: float, a: float, b: float, kd: float) -> list[float]:
+    """The weights, on the task's first four observations [tanh(10 omega), tanh(omega_dot),
+    tanh(theta / (pi/4)), tanh(theta_dot)], of the torque output a0 = T / 2 of the linear roll/steer
+    controller T = kp (a omega + b omega_dot - theta) - kd theta_dot (small-signal: each tanh is
+    linearised), which steers into a fall through a steering servo."""
+    import math
+
+    return [kp * a / 20.0, kp * b / 2.0, -kp * math.pi / 8.0, -kd / 2.0]
+
+
+def linear_controller_params(exp: BicycleConfig, env: BicycleEnv, gains: list[float], seed: int = 0) -> Any:
+    """The experiment's actor (the thesis's: dense shortcuts, tanh outputs) holding a linear controller:
+    its output layer's rows for the first len(`gains`) observations carry `gains` into the torque output
+    (see :func:`linear_gains`); every other weight keeps the actor's initialisation from `seed` (the thesis
+    actor's N(0, 0.001): the hidden layers start near silent). A start for BPTT (`train --init-from`)."""
+    import numpy as np
+
+    from mbptt_mjx.policy import init_actor
+
+    if not exp.actor.shortcuts:
+        raise ValueError("a linear controller needs an actor with shortcut connections (the output layer sees "
+                         "the observations)")
+    params = init_actor(jax.random.key(seed), exp.actor, env.obs_size, env.action_size)
+    w = np.asarray(params[-1]["w"]).copy()
+    w[:len(gains), 0] = gains
+    params[-1] = dict(params[-1], w=jnp.asarray(w))
+    return params
 
 
 def default_train_config(exp: BicycleConfig | None = None):
