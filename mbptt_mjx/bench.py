@@ -8,10 +8,11 @@ the best of a few repeats (:func:`best_seconds`), each ending in
 `block_until_ready`. Every row has the keys::
 
     system, body, batch, steps, device,
-    control_steps_per_s_forward, control_steps_per_s_grad, grad_over_forward,
+    control_steps_per_s_forward, control_steps_per_s_grad, grad_over_forward, remat,
     substeps, physics_steps_per_s_forward, physics_steps_per_s_grad   (MJX bodies: mjx.step calls/s)
 
-(`substeps` and the physics rates are None for an analytic body.)
+(`substeps` and the physics rates are None for an analytic body; `remat`: whether
+the gradient recomputed each control step.)
 :func:`time_to_target` times one seed of organism training from nothing to a
 validation reward; :func:`startup` the first chunk with and without the
 ahead-of-time compile; :func:`maze_table` times the full tabular table 3.2.
