@@ -53,9 +53,6 @@ def register(sub: argparse._SubParsersAction) -> None:
                         description="Train the thesis's bicycle actor by BPTT. Writes DIR/metrics.json and checkpoints.")
     add_task_options(t)
     t.add_argument("--truncate", type=common.positive_int, help="truncated-BPTT window in steps (divides --steps)")
-    t.add_argument("--remat", action="store_true",
-                   help="recompute each control step in the backward pass (jax.checkpoint): the gradient's memory "
-                        "holds the States alone, for about one more forward pass (large MJX batches on a GPU)")
     common.add_train_options(t, default_out="runs/bicycle")
     t.set_defaults(func=cmd_train)
 
@@ -213,8 +210,6 @@ def cmd_train(args: argparse.Namespace) -> int:
         if exp.task.horizon % args.truncate:
             raise CLIError(f"--truncate {args.truncate} must divide --steps {exp.task.horizon}")
         cfg = dataclasses.replace(cfg, truncate=args.truncate)
-    if args.remat:
-        cfg = dataclasses.replace(cfg, remat=True)
     seeds = common.train_seeds(args)
     try:
         env = make_env(exp)
