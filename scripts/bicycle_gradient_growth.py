@@ -62,7 +62,6 @@ def growth(body: str, rides: int, steps: int, marks: list[int], checkpoint: str,
     import jax.numpy as jnp
     import numpy as np
 
-    from mbptt_mjx.experiments.bicycle import evaluate
     from mbptt_mjx.learn.rollout import rollout
 
     env, policy, params, what = controller(body, checkpoint, timeconst)
@@ -70,20 +69,21 @@ def growth(body: str, rides: int, steps: int, marks: list[int], checkpoint: str,
     states = jax.vmap(env.reset)(keys)
     at = jnp.asarray(marks) - 1
 
-    def partial_returns(p):
-        _, traj = jax.vmap(lambda s0: rollout(env, policy, p, s0, steps))(states)
-        return jnp.cumsum(traj.reward, axis=1)[:, at]  # (rides, marks)
+    def partial_returns(p):  # (rides, marks), and whether each ride stayed up (as `evaluate` counts it)
+        final, traj = jax.vmap(lambda s0: rollout(env, policy, p, s0, steps))(states)
+        return jnp.cumsum(traj.reward, axis=1)[:, at], final.task.balanced
 
     t0 = time.perf_counter()
-    jac = jax.jit(jax.jacrev(partial_returns))(params)
+    jac, balanced = jax.jit(jax.jacrev(partial_returns, has_aux=True))(params)
     sq = sum(jnp.sum(leaf ** 2, axis=tuple(range(2, leaf.ndim))) for leaf in jax.tree_util.tree_leaves(jac))
     norms = np.asarray(jnp.sqrt(sq))  # (rides, marks)
-    balanced = np.asarray(jax.jit(lambda p: evaluate(env, policy, p, keys, steps)["balanced"])(params))
+    balanced = np.asarray(balanced)
     med = np.median(norms, axis=0)
     dt = float(env.params.dt)
     # the median's growth rate over the marks: a least-squares line through log(median) against time
     rate = float(np.polyfit(np.asarray(marks) * dt, np.log(med), 1)[0])
-    return {"body": body, "contact_timeconst": getattr(env.body, "contact_timeconst", None), "controller": what, "rides": rides, "steps": steps, "marks": marks,
+    return {"body": body, "contact_timeconst": getattr(env.body, "contact_timeconst", None), "controller": what,
+            "rides": rides, "steps": steps, "marks": marks,
             "balanced_fraction": float(balanced.mean()), "norms": norms.tolist(),
             "median": med.tolist(), "largest": norms.max(axis=0).tolist(),
             "median_growth_per_s": rate, "wall_s": time.perf_counter() - t0}
