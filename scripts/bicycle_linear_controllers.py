@@ -5,7 +5,7 @@ Each controller steers into the fall through a steering servo, in the task's
 observation units (obs = [tanh(10 omega), tanh(omega_dot), tanh(theta / (pi/4)),
 tanh(theta_dot), sin, cos of the goal angle]):
 
-    T / 2 = kp (a omega + b omega_dot - theta) - kd theta_dot    (linearised: a0 = T / 2)
+    T = kp (a omega + b omega_dot - theta) - kd theta_dot    (torque output a0 = T / 2; each tanh linearised)
 
 for every (kp, a, b, kd) of the grid below, with no lean (d = 0) and no goal
 steering. Each is ridden from the same randomised starts (`--randomise-start`:
@@ -39,13 +39,11 @@ KD = (0.1, 0.3, 1.0)  # N m per rad/s of steering rate
 def write_checkpoint(out: str, body: str, gains: list[float], contact_timeconst: float | None = None) -> None:
     """A run folder `out` holding one checkpoint (iteration 0, seed 0) of a bicycle run on `body` whose actor
     is the linear controller `gains` = (kp, a, b, kd) (`experiments.bicycle.linear_controller_params`)."""
-    import dataclasses
     from pathlib import Path
 
-    from mbptt_mjx import checkpoint as ckpt
     from mbptt_mjx.experiments.bicycle import (BicycleConfig, default_train_config, linear_controller_params,
                                                linear_gains, make_env)
-    from mbptt_mjx.learn.fit import History
+    from mbptt_mjx.learn.fit import History, save_checkpoint
     from mbptt_mjx.learn.train import make_train, start_from
 
     if Path(out).exists() and any(Path(out).iterdir()):
@@ -55,11 +53,9 @@ def write_checkpoint(out: str, body: str, gains: list[float], contact_timeconst:
     cfg = default_train_config(exp)
     train = make_train(env, exp.actor, cfg, devices=1)
     ts = start_from(train.optimizer, train.init([0]), linear_controller_params(exp, env, linear_gains(*gains)))
-    meta = {"experiment": "bicycle", "config": exp.to_json(), "seeds": [0], "iteration": 0,
-            "train": dataclasses.asdict(cfg), "actor": dataclasses.asdict(exp.actor), "history": History().to_json(),
-            "linear_controller": dict(zip(("kp", "a", "b", "kd"), gains))}
+    meta = {"experiment": "bicycle", "config": exp.to_json(), "linear_controller": dict(zip(("kp", "a", "b", "kd"), gains))}
     Path(out).mkdir(parents=True, exist_ok=True)
-    ckpt.save(ckpt.checkpoint_path(out, 0), ts, meta)
+    save_checkpoint(out, ts, None, History(), 0, [0], train, meta)
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -95,18 +91,18 @@ def main(argv: list[str] | None = None) -> int:
     import jax.numpy as jnp
     import numpy as np
 
-    from mbptt_mjx.experiments.bicycle import BODIES, BicycleConfig, evaluate, make_env
+    from mbptt_mjx.experiments.bicycle import BODIES, BicycleConfig, evaluate, linear_gains, make_env
     from mbptt_mjx.tasks.bicycle import BicycleTaskConfig
 
     if args.body not in BODIES:
         p.error(f"unknown body {args.body!r}; choose one of {', '.join(BODIES)}")
     env = make_env(BicycleConfig(body=args.body, task=BicycleTaskConfig(randomise_start=True)))
     grid = list(itertools.product(KP, A, B, KD))
-    # observation weights of each controller, small-signal: obs0 ~ 10 omega, obs1 ~ omega_dot, obs2 ~ 4 theta / pi
-    w = np.array([[kp * a / 20.0, kp * b / 2.0, kp * np.pi / 8.0, kd / 2.0] for kp, a, b, kd in grid], np.float32)
+    # each controller's weights on the first four observations (experiments.bicycle.linear_gains)
+    w = np.array([linear_gains(kp, a, b, kd) for kp, a, b, kd in grid], np.float32)
 
     def policy(g, obs):
-        return jnp.stack([g[0] * obs[0] + g[1] * obs[1] - g[2] * obs[2] - g[3] * obs[3], 0.0 * obs[0]])
+        return jnp.stack([g @ obs[:4], 0.0 * obs[0]])
 
     keys = jax.random.split(jax.random.key(0), args.rides)
     # one controller at a time (lax.map): the CPU backend hangs on more than 512 MJX rides per call
