@@ -151,7 +151,7 @@ def fit(
             hist.train_return.append(np.asarray(train_ret).tolist())
             hist.wall_time.append(time.perf_counter() - start)
             if out_dir is not None:
-                _save(out_dir, ts, guard, hist, it, seeds, train, meta)
+                save_checkpoint(out_dir, ts, guard, hist, it, seeds, train, meta)
             stop = [bool(h(it, ts, hist)) for h in hooks]
             if any(stop):
                 break
@@ -170,8 +170,10 @@ def _resumed_guard(ts: TrainState, path: Path | None, arrays: dict, info: dict) 
     return guard_init(ts)
 
 
-def _save(out_dir: str | Path, ts: TrainState, guard: GuardState | None, hist: History, it: int,
-          seeds: Sequence[int], train: Train, meta: dict | None) -> None:
+def save_checkpoint(out_dir: str | Path, ts: TrainState, guard: GuardState | None, hist: History, it: int,
+                    seeds: Sequence[int], train: Train, meta: dict | None) -> None:
+    """Write iteration `it`'s checkpoint of a run into `out_dir` (atomically) with the metadata a resume,
+    `--init-from` and `eval` read back, and prune the older ones (the one writer of a run checkpoint)."""
     m = dict(meta or {}, seeds=[int(s) for s in seeds], iteration=it, train=dataclasses.asdict(train.cfg),
              actor=dataclasses.asdict(train.actor), history=hist.to_json())
     if guard is not None:
