@@ -8,18 +8,23 @@ tanh(theta_dot), sin, cos of the goal angle]):
     T = kp (a omega + b omega_dot - theta) - kd theta_dot    (torque output a0 = T / 2; each tanh linearised)
 
 for every (kp, a, b, kd) of the grid below, with no lean (d = 0) and no goal
-steering. Each is ridden from the same randomised starts (`--randomise-start`:
+steering. With --goal-leans g1,g2,... each also steers toward the goal by
+leaning into the turn, omega_ref = -g sin(psi_g) in place of 0 (a weight on the
+observation sin(psi_g): `experiments.bicycle.linear_gains`). Each is ridden from the same randomised starts (`--randomise-start`:
 theta, omega ~ N(0, 1 deg)) for `--steps` control steps; the output lists,
-per controller, the fraction of rides that never rolled past pi/15 and their
-mean upright steps. A reference for training (docs/bicycle_mjx.md): what a
+per controller, the fraction of rides that never rolled past pi/15, their
+mean upright steps and their mean progress ratio toward the goal. A reference for training (docs/bicycle_mjx.md): what a
 four-gain controller does, with no learning.
 
     python scripts/bicycle_linear_controllers.py --body mjx-randlov --out assets/bicycle/linear_controllers_mjx-randlov.json
+    python scripts/bicycle_linear_controllers.py --body mjx-randlov --contact-timeconst 0.02 \
+        --goal-leans 0.01,0.02,0.025,0.03 --out assets/bicycle/linear_goal_controllers_mjx-randlov.json
 
 With --write-checkpoint DIR it rides nothing and writes a run folder whose actor
-is one such controller (--gains), a start for BPTT:
+is one such controller (--gains kp,a,b,kd[,goal_lean]), a start for BPTT:
 
-    python scripts/bicycle_linear_controllers.py --body mjx-randlov --contact-timeconst 0.02 --write-checkpoint runs/linear_randlov
+    python scripts/bicycle_linear_controllers.py --body mjx-randlov --contact-timeconst 0.02 \
+        --gains 10,2.5,0.3,1,0.025 --write-checkpoint runs/linear_randlov
     mbptt bicycle train --body mjx-randlov --contact-timeconst 0.02 --init-from runs/linear_randlov ...
 """
 
@@ -30,15 +35,20 @@ import itertools
 import sys
 import time
 
+from mbptt_mjx.tasks.bicycle import BicycleTaskConfig
+
 KP = (2.0, 5.0, 10.0)  # N m per rad of steering error (T = 2 a0)
 A = (1.5, 2.5, 4.0)  # steer wanted per rad of roll
 B = (0.0, 0.3, 1.0)  # steer wanted per rad/s of roll rate
 KD = (0.1, 0.3, 1.0)  # N m per rad/s of steering rate
+GAIN_NAMES = ("kp", "a", "b", "kd", "goal_lean")
 
 
-def write_checkpoint(out: str, body: str, gains: list[float], contact_timeconst: float | None = None) -> None:
+def write_checkpoint(out: str, body: str, gains: list[float], contact_timeconst: float | None = None,
+                     goal_distance: float = BicycleTaskConfig.goal_distance) -> None:
     """A run folder `out` holding one checkpoint (iteration 0, seed 0) of a bicycle run on `body` whose actor
-    is the linear controller `gains` = (kp, a, b, kd) (`experiments.bicycle.linear_controller_params`)."""
+    is the linear controller `gains` = (kp, a, b, kd[, goal_lean]) (`experiments.bicycle.linear_gains`,
+    `linear_controller_params`)."""
     from pathlib import Path
 
     from mbptt_mjx.experiments.bicycle import (BicycleConfig, default_train_config, linear_controller_params,
@@ -48,12 +58,13 @@ def write_checkpoint(out: str, body: str, gains: list[float], contact_timeconst:
 
     if Path(out).exists() and any(Path(out).iterdir()):
         raise FileExistsError(f"{out} exists and is not empty: choose a new folder")
-    exp = BicycleConfig(body=body, contact_timeconst=contact_timeconst)
+    exp = BicycleConfig(body=body, contact_timeconst=contact_timeconst,
+                        task=BicycleTaskConfig(goal_distance=goal_distance))
     env = make_env(exp)
     cfg = default_train_config(exp)
     train = make_train(env, exp.actor, cfg, devices=1)
     ts = start_from(train.optimizer, train.init([0]), linear_controller_params(exp, env, linear_gains(*gains)))
-    meta = {"experiment": "bicycle", "config": exp.to_json(), "linear_controller": dict(zip(("kp", "a", "b", "kd"), gains))}
+    meta = {"experiment": "bicycle", "config": exp.to_json(), "linear_controller": dict(zip(GAIN_NAMES, gains))}
     Path(out).mkdir(parents=True, exist_ok=True)
     save_checkpoint(out, ts, None, History(), 0, [0], train, meta)
 
@@ -67,24 +78,37 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--write-checkpoint", metavar="DIR",
                    help="ride no grid: write a run folder DIR whose checkpoint holds the controller --gains in the "
                         "thesis actor (a start for `mbptt bicycle train --init-from DIR`), and exit")
-    p.add_argument("--gains", default="2,2.5,0.3,0.3", help="--write-checkpoint: the controller's kp,a,b,kd")
+    p.add_argument("--goal-leans", default="",
+                   help="comma-separated goal leans g (rad): each grid controller also leans into the turn toward "
+                        "the goal, omega_ref = -g sin(psi_g), once per g (the grid grows by that factor); default: "
+                        "no goal term")
+    p.add_argument("--goal-distance", type=float, default=BicycleTaskConfig.goal_distance,
+                   help="m from the front tyre to the goal (the task's default: 30; mjx-benchmark rides at 5 m/s, "
+                        "so its 10 s rides are 50 m and a 30 m goal caps the progress ratio at 0.6: use 54)")
+    p.add_argument("--gains", default="2,2.5,0.3,0.3",
+                   help="--write-checkpoint: the controller's kp,a,b,kd, or kp,a,b,kd,goal_lean")
     p.add_argument("--contact-timeconst", type=float,
-                   help="--write-checkpoint: the MJX body's tyre contact time constant (s) recorded with it")
+                   help="the MJX body's tyre contact time constant (s): the grid's rides, or, with "
+                        "--write-checkpoint, the one recorded with the run")
     args = p.parse_args(argv)
     if args.rides <= 0 or args.steps <= 0:
         p.error(f"--rides and --steps must be positive, got {args.rides} and {args.steps}")
+    try:
+        goal_leans = [float(x) for x in args.goal_leans.split(",") if x.strip()]
+    except ValueError:
+        p.error(f"--goal-leans must be comma-separated numbers (rad), got {args.goal_leans!r}")
     if args.write_checkpoint:
         try:
             gains = [float(x) for x in args.gains.split(",")]
         except ValueError:
             gains = []
-        if len(gains) != 4:
-            p.error(f"--gains must be four numbers kp,a,b,kd, got {args.gains!r}")
+        if len(gains) not in (4, 5):
+            p.error(f"--gains must be four numbers kp,a,b,kd or five kp,a,b,kd,goal_lean, got {args.gains!r}")
         try:
-            write_checkpoint(args.write_checkpoint, args.body, gains, args.contact_timeconst)
+            write_checkpoint(args.write_checkpoint, args.body, gains, args.contact_timeconst, args.goal_distance)
         except (ValueError, FileExistsError) as e:
             p.error(str(e))
-        print(f"wrote {args.write_checkpoint}: the linear controller kp,a,b,kd = {gains} on {args.body}")
+        print(f"wrote {args.write_checkpoint}: the linear controller {dict(zip(GAIN_NAMES, gains))} on {args.body}")
         return 0
 
     import jax
@@ -92,17 +116,18 @@ def main(argv: list[str] | None = None) -> int:
     import numpy as np
 
     from mbptt_mjx.experiments.bicycle import BODIES, BicycleConfig, evaluate, linear_gains, make_env
-    from mbptt_mjx.tasks.bicycle import BicycleTaskConfig
-
     if args.body not in BODIES:
         p.error(f"unknown body {args.body!r}; choose one of {', '.join(BODIES)}")
-    env = make_env(BicycleConfig(body=args.body, task=BicycleTaskConfig(randomise_start=True)))
-    grid = list(itertools.product(KP, A, B, KD))
-    # each controller's weights on the first four observations (experiments.bicycle.linear_gains)
-    w = np.array([linear_gains(kp, a, b, kd) for kp, a, b, kd in grid], np.float32)
+    env = make_env(BicycleConfig(body=args.body, task=BicycleTaskConfig(randomise_start=True,
+                                                                        goal_distance=args.goal_distance),
+                                 contact_timeconst=args.contact_timeconst))
+    grid = list(itertools.product(KP, A, B, KD, goal_leans or [None]))
+    # each controller's weights on the first five observations (experiments.bicycle.linear_gains; without a
+    # goal lean the fifth, on sin(psi_g), is 0)
+    w = np.array([(linear_gains(*g[:4], g[4]) + [0.0])[:5] for g in grid], np.float32)
 
     def policy(g, obs):
-        return jnp.stack([g @ obs[:4], 0.0 * obs[0]])
+        return jnp.stack([g @ obs[:5], 0.0 * obs[0]])
 
     keys = jax.random.split(jax.random.key(0), args.rides)
     # one controller at a time (lax.map): the CPU backend hangs on more than 512 MJX rides per call
@@ -112,12 +137,18 @@ def main(argv: list[str] | None = None) -> int:
     wall = time.perf_counter() - t0
     balanced = np.asarray(out["balanced"]).mean(axis=1)
     upright = np.asarray(out["upright_steps"]).mean(axis=1)
-    rows = [{"kp": kp, "a": a, "b": b, "kd": kd, "weights": w[i].tolist(), "balanced_fraction": float(balanced[i]),
-             "mean_upright_steps": float(upright[i])} for i, (kp, a, b, kd) in enumerate(grid)]
-    rows.sort(key=lambda r: (-r["balanced_fraction"], -r["mean_upright_steps"]))
+    progress = np.asarray(out["progress_ratio"]).mean(axis=1)
+    rows = [{**dict(zip(GAIN_NAMES, g)), "weights": w[i].tolist(), "balanced_fraction": float(balanced[i]),
+             "mean_upright_steps": float(upright[i]), "mean_progress_ratio": float(progress[i])}
+            for i, g in enumerate(grid)]
+    # the balancing controllers first; among them, with goal leans, those that get closest to the goal
+    second = "mean_progress_ratio" if goal_leans else "mean_upright_steps"
+    rows.sort(key=lambda r: (-r["balanced_fraction"], -r[second]))
     for r in rows[:10]:
-        print(f"kp {r['kp']:5.1f} a {r['a']:4.1f} b {r['b']:4.1f} kd {r['kd']:4.1f}: balanced "
-              f"{r['balanced_fraction']:.3f}, upright {r['mean_upright_steps']:.0f} steps")
+        goal = "" if r["goal_lean"] is None else f" goal_lean {r['goal_lean']:.3f}"
+        print(f"kp {r['kp']:5.1f} a {r['a']:4.1f} b {r['b']:4.1f} kd {r['kd']:4.1f}{goal}: balanced "
+              f"{r['balanced_fraction']:.3f}, upright {r['mean_upright_steps']:.0f} steps, progress "
+              f"{r['mean_progress_ratio']:.3f}")
     full = sum(r["balanced_fraction"] == 1.0 for r in rows)
     print(f"{full} of {len(rows)} controllers balance all {args.rides} rides ({wall:.0f} s)")
     if args.out:
@@ -129,6 +160,8 @@ def main(argv: list[str] | None = None) -> int:
         atomic_write_json(args.out, {
             "command": "python scripts/bicycle_linear_controllers.py " + " ".join(sys.argv[1:] if argv is None else argv),
             "body": args.body, "rides": args.rides, "steps": args.steps, "start": "randomise_start (seed 0)",
+            "contact_timeconst": args.contact_timeconst, "goal_leans": goal_leans,
+            "goal_distance": args.goal_distance,
             "machine": {**machine_info(), "load_average_1min": os.getloadavg()[0]}, "wall_s": wall,
             "controllers_balancing_every_ride": full, "controllers": rows})
     return 0

@@ -105,6 +105,8 @@ def test_a_linear_controller_rides_in_the_thesis_actor_and_starts_a_run(tmp_path
         assert abs(lean) < 2e-3
     with pytest.raises(ValueError, match="shortcut connections"):
         linear_controller_params(BicycleConfig(actor=ActorConfig(hidden=(4,))), env, gains)
+    with pytest.raises(ValueError, match="7 gains for 6 observations"):
+        linear_controller_params(exp, env, gains + [0.0, 0.0, 0.0])
 
     root = Path(__file__).resolve().parents[1]
     spec = importlib.util.spec_from_file_location("lin", root / "scripts" / "bicycle_linear_controllers.py")
@@ -115,6 +117,11 @@ def test_a_linear_controller_rides_in_the_thesis_actor_and_starts_a_run(tmp_path
     with pytest.raises(FileExistsError, match="not empty"):
         script.write_checkpoint(str(start), "analytic", [2.0, 2.5, 0.3, 0.3])
     assert ckpt.load_meta(ckpt.resolve(start))["linear_controller"] == {"kp": 2.0, "a": 2.5, "b": 0.3, "kd": 0.3}
+    goal_start = tmp_path / "goal"
+    script.write_checkpoint(str(goal_start), "analytic", [10.0, 2.5, 1.0, 1.0, 0.02], goal_distance=54.0)
+    meta = ckpt.load_meta(ckpt.resolve(goal_start))
+    assert meta["linear_controller"] == {"kp": 10.0, "a": 2.5, "b": 1.0, "kd": 1.0, "goal_lean": 0.02}
+    assert meta["config"]["task"]["goal_distance"] == 54.0
     out = tmp_path / "run"
     rc = main(["bicycle", "train", "--init-from", str(start), "--iterations", "1", "--batch-size", "2", "--steps",
                "5", "--val-episodes", "2", "--eval-every", "1", "--seeds", "2", "--lr", "1e-12", "--out", str(out),
@@ -129,3 +136,32 @@ def test_a_linear_controller_rides_in_the_thesis_actor_and_starts_a_run(tmp_path
     for seed in range(2):  # one update at lr 1e-12 leaves each seed where the linear start put it
         for a, b in zip(jax.tree_util.tree_leaves(params), jax.tree_util.tree_leaves(ts.params)):
             np.testing.assert_allclose(np.asarray(b[seed]), np.asarray(a), atol=1e-9)
+
+
+def test_a_goal_lean_steers_the_linear_controller_toward_the_goal():
+    """linear_gains' goal lean g (omega_ref = -g sin(psi_g)) is a fifth weight, on sin(psi_g), that the
+    thesis actor carries like the other four; on the analytic body it turns the balancing controller
+    toward the goal: every ride stays up and gets far closer than riding straight on (g = 0), while
+    the opposite sign steers away (goals up to 90 degrees off, 30 m, 10 s)."""
+    import jax
+    import jax.numpy as jnp
+    import pytest
+
+    from mbptt_mjx.experiments.bicycle import linear_controller_params, linear_gains
+    from mbptt_mjx.policy import apply_actor
+
+    balance = linear_gains(10.0, 2.5, 1.0, 1.0)
+    toward = linear_gains(10.0, 2.5, 1.0, 1.0, goal_lean=0.02)
+    assert toward[:4] == balance and toward[4] == pytest.approx(10.0 * 2.5 * 0.02 / 2)
+    exp = BicycleConfig()
+    env = make_env(exp)
+    keys = jax.random.split(jax.random.key(20231), 32)
+    ride = jax.jit(lambda p: evaluate(env, lambda q, o: apply_actor(exp.actor, q, o), p, keys))
+    obs = jnp.array([0.1, -0.2, 0.05, 0.1, 0.8, 0.6])
+    torque = apply_actor(exp.actor, linear_controller_params(exp, env, toward), obs)[0]
+    assert float(torque) == pytest.approx(np.tanh(np.dot(toward, np.asarray(obs[:5]))), abs=2e-3)
+    out = {g: summarise(ride(linear_controller_params(exp, env, linear_gains(10.0, 2.5, 1.0, 1.0, g))))
+           for g in (0.0, 0.02, -0.01)}
+    assert out[0.0]["balanced_fraction"] == 1.0 and out[0.02]["balanced_fraction"] == 1.0
+    assert out[0.02]["mean_progress_ratio"] > out[0.0]["mean_progress_ratio"] + 0.3
+    assert out[-0.01]["mean_progress_ratio"] < out[0.0]["mean_progress_ratio"] - 0.1

@@ -183,14 +183,19 @@ def summarise(outcomes: dict) -> dict:
     }
 
 
-def linear_gains(kp: float, a: float, b: float, kd: float) -> list[float]:
+def linear_gains(kp: float, a: float, b: float, kd: float, goal_lean: float | None = None) -> list[float]:
     """The weights, on the task's first four observations [tanh(10 omega), tanh(omega_dot),
     tanh(theta / (pi/4)), tanh(theta_dot)], of the torque output a0 = T / 2 of the linear roll/steer
-    controller T = kp (a omega + b omega_dot - theta) - kd theta_dot (small-signal: each tanh is
-    linearised), which steers into a fall through a steering servo."""
+    controller T = kp (a (omega - omega_ref) + b omega_dot - theta) - kd theta_dot (small-signal: each
+    tanh is linearised), which steers into a fall through a steering servo.
+
+    With `goal_lean` g (rad) the controller also steers toward the goal: it leans into the turn,
+    omega_ref = -g sin(psi_g), and a fifth weight, on the observation sin(psi_g), is returned
+    (kp a g / 2). Without it (None) there are four, and omega_ref = 0."""
     import math
 
-    return [kp * a / 20.0, kp * b / 2.0, -kp * math.pi / 8.0, -kd / 2.0]
+    weights = [kp * a / 20.0, kp * b / 2.0, -kp * math.pi / 8.0, -kd / 2.0]
+    return weights if goal_lean is None else weights + [kp * a * goal_lean / 2.0]
 
 
 def linear_controller_params(exp: BicycleConfig, env: BicycleEnv, gains: list[float], seed: int = 0) -> Any:
@@ -198,6 +203,8 @@ def linear_controller_params(exp: BicycleConfig, env: BicycleEnv, gains: list[fl
     its output layer's rows for the first len(`gains`) observations carry `gains` into the torque output
     (see :func:`linear_gains`); every other weight keeps the actor's initialisation from `seed` (the thesis
     actor's N(0, 0.001): the hidden layers start near silent). A start for BPTT (`train --init-from`)."""
+    if len(gains) > env.obs_size:
+        raise ValueError(f"{len(gains)} gains for {env.obs_size} observations")
     import numpy as np
 
     from mbptt_mjx.policy import init_actor
