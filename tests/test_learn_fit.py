@@ -152,3 +152,26 @@ def test_a_precompiled_fit_trains_exactly_as_a_plain_one(guarded_run):
     ts2, hist2 = fit(trainer, [0, 1], progress=False, precompile=True)
     assert _same(ts2.params, ts.params)
     assert hist2.validation_reward == hist.validation_reward and hist2.rollbacks == hist.rollbacks
+
+
+def test_a_warm_start_is_the_guards_first_best_state(guarded_run):
+    """A run from `start_params` with the guard on: a seed that the first chunk throws below
+    the start's monitor score gets the start's parameters back (before, the guard's best began
+    at -inf, so the first chunk's state, however bad, became the best and a good start was lost)."""
+    trainer, ts, _, _ = guarded_run
+    start = _seed(ts.params, 0)
+    # a rate that wrecks a trained controller in a few updates, and a tiny tolerance
+    wreck = make_train(trainer.env, trainer.actor,
+                       TrainConfig(iterations=CHUNK, batch_size=8, lr=1.0, eval_every=CHUNK, val_episodes=32,
+                                   monitor_episodes=64, rollback=1e-6))
+    start_score = np.asarray(wreck.evaluate(jax.tree_util.tree_map(lambda x: jnp.stack([x, x]), start),
+                                            wreck.monitor_states())[0])
+    ts2, hist = fit(wreck, [0, 1], progress=False, start_params=start)
+    fell = {int(k) for it, k, raw in hist.rollbacks if it == CHUNK and raw < start_score[int(k)]}
+    assert fell and len(fell) == len(hist.rollbacks), hist.rollbacks  # the first chunk fell below the start
+    for k in (0, 1):
+        if k in fell:  # back at the start, scored as the start
+            assert _same(_seed(ts2.params, k), start)
+            assert hist.monitor_reward[0][k] == pytest.approx(start_score[k], abs=1e-9)
+        else:  # a seed the chunk did not throw below the start keeps its own state
+            assert hist.monitor_reward[0][k] >= start_score[k] - 1e-6

@@ -33,7 +33,7 @@ class TrainConfig:
     # Divergence guard: after each chunk every seed is scored on a fixed *monitor* set
     # (not the validation set); a seed whose score fell more than `rollback` below its
     # best so far gets its best parameters and optimiser moments back (guard_update).
-    rollback: float | None = None  # divergence guard: a seed whose return on the fixed monitor set (not the validation set) falls more than this below its best gets its best state back
+    rollback: float | None = None  # divergence guard: a seed whose return on the fixed monitor set (not the validation set) falls more than this below its best (a run from --init-from: its start counts as the first) gets its best state back
     monitor_episodes: int = 2000  # size of the divergence guard's fixed monitor set
     monitor_seed: int = 20232  # seed of the monitor set (never the validation set's)
     keep_checkpoints: int = 3  # checkpoints kept in a run folder (the newest)

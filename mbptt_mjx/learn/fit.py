@@ -94,7 +94,9 @@ def fit(
     ones are renamed *.corrupt), to the same result as an uninterrupted run.
     `start_params` (one seed's parameters): a fresh run starts every seed from them, with a fresh
     optimizer state (:func:`~mbptt_mjx.learn.train.start_from`); a resumed run ignores them (its
-    checkpoint holds where it is).
+    checkpoint holds where it is). With the divergence guard on, such a start is also the guard's
+    first best state, scored on the monitor set before the first update: a run from a good
+    controller is rolled back to it, not only to states it reached later.
     `precompile` (opt-in; the time-to-target benchmark uses it): compile the
     first chunk and the validation pass of a fresh run ahead of time, on
     background threads (see :class:`_Precompiled`). On the 2-core CPU it does
@@ -127,6 +129,9 @@ def fit(
     guard = None if cfg.rollback is None else _resumed_guard(ts, path, arrays, info)
     chunk = pre.chunk if pre is not None else train.chunk
     evaluate = pre.evaluate if pre is not None else train.evaluate
+    if guard is not None and start_params is not None and path is None:
+        guard = guard_update(guard, ts, np.asarray(evaluate(ts.params, train.monitor_states())[0]),
+                             cfg.rollback)[0]
     bar = ProgressBar(cfg.iterations, it, enabled=progress)
     hooks = [bar, *hooks]
     try:
