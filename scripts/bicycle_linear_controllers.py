@@ -9,16 +9,18 @@ tanh(theta_dot), sin, cos of the goal angle]):
 
 for every (kp, a, b, kd) of the grid below, with no lean (d = 0) and no goal
 steering. With --goal-leans g1,g2,... each also steers toward the goal by
-leaning into the turn, omega_ref = -g sin(psi_g) in place of 0 (a weight on the
-observation sin(psi_g): `experiments.bicycle.linear_gains`). Each is ridden from the same randomised starts (`--randomise-start`:
-theta, omega ~ N(0, 1 deg)) for `--steps` control steps; the output lists,
-per controller, the fraction of rides that never rolled past pi/15, their
-mean upright steps and their mean progress ratio toward the goal. A reference for training (docs/bicycle_mjx.md): what a
-four-gain controller does, with no learning.
+leaning into the turn, omega_ref = -g sin(psi_g) in place of 0 (a weight on
+the observation sin(psi_g): `experiments.bicycle.linear_gains`). Each is
+ridden from the same randomised starts (`--randomise-start`: theta, omega ~
+N(0, 1 deg)) for `--steps` control steps; the output lists, per controller,
+the fraction of rides that never rolled past pi/15, their mean upright steps
+and their mean progress ratio toward the goal. A reference for training
+(docs/bicycle_mjx.md): what a four- or five-gain controller does, with no
+learning.
 
     python scripts/bicycle_linear_controllers.py --body mjx-randlov --out assets/bicycle/linear_controllers_mjx-randlov.json
     python scripts/bicycle_linear_controllers.py --body mjx-randlov --contact-timeconst 0.02 \
-        --goal-leans 0.01,0.02,0.025,0.03 --out assets/bicycle/linear_goal_controllers_mjx-randlov.json
+        --goal-leans 0.02,0.025,0.03 --out assets/bicycle/linear_goal_controllers_mjx-randlov.json
 
 With --write-checkpoint DIR it rides nothing and writes a run folder whose actor
 is one such controller (--gains kp,a,b,kd[,goal_lean]), a start for BPTT:
