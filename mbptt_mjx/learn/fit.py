@@ -129,9 +129,8 @@ def fit(
     guard = None if cfg.rollback is None else _resumed_guard(ts, path, arrays, info)
     chunk = pre.chunk if pre is not None else train.chunk
     evaluate = pre.evaluate if pre is not None else train.evaluate
-    if guard is not None and start_params is not None and path is None:
-        guard = guard_update(guard, ts, np.asarray(evaluate(ts.params, train.monitor_states())[0]),
-                             cfg.rollback)[0]
+    if guard is not None and start_params is not None and path is None:  # the start is the first best
+        guard = GuardState(ts, np.asarray(evaluate(ts.params, train.monitor_states())[0], float))
     bar = ProgressBar(cfg.iterations, it, enabled=progress)
     hooks = [bar, *hooks]
     try:
