@@ -126,7 +126,7 @@ def main(argv: list[str] | None = None) -> int:
     grid = list(itertools.product(KP, A, B, KD, goal_leans or [None]))
     # each controller's weights on the first five observations (experiments.bicycle.linear_gains; without a
     # goal lean the fifth, on sin(psi_g), is 0)
-    w = np.array([(linear_gains(*g[:4], g[4]) + [0.0])[:5] for g in grid], np.float32)
+    w = np.array([(linear_gains(*g) + [0.0])[:5] for g in grid], np.float32)
 
     def policy(g, obs):
         return jnp.stack([g @ obs[:5], 0.0 * obs[0]])
