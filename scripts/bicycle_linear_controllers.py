@@ -7,7 +7,7 @@ tanh(theta_dot), sin, cos of the goal angle]):
 
     T = kp (a omega + b omega_dot - theta) - kd theta_dot    (torque output a0 = T / 2; each tanh linearised)
 
-for every (kp, a, b, kd) of the grid below, with no lean (d = 0) and no goal
+for every (kp, a, b, kd) of the grid (KP, A, B, KD below, or --kp/--a/--b/--kd), with no lean (d = 0) and no goal
 steering. With --goal-leans g1,g2,... each also steers toward the goal by
 leaning into the turn, omega_ref = -g sin(psi_g) in place of 0 (a weight on
 the observation sin(psi_g): `experiments.bicycle.linear_gains`). Each is
@@ -47,7 +47,7 @@ GAIN_NAMES = ("kp", "a", "b", "kd", "goal_lean")
 
 
 def write_checkpoint(out: str, body: str, gains: list[float], contact_timeconst: float | None = None,
-                     goal_distance: float = BicycleTaskConfig.goal_distance) -> None:
+                     goal_distance: float = BicycleTaskConfig.goal_distance, speed: float | None = None) -> None:
     """A run folder `out` holding one checkpoint (iteration 0, seed 0) of a bicycle run on `body` whose actor
     is the linear controller `gains` = (kp, a, b, kd[, goal_lean]) (`experiments.bicycle.linear_gains`,
     `linear_controller_params`)."""
@@ -60,7 +60,7 @@ def write_checkpoint(out: str, body: str, gains: list[float], contact_timeconst:
 
     if Path(out).exists() and any(Path(out).iterdir()):
         raise FileExistsError(f"{out} exists and is not empty: choose a new folder")
-    exp = BicycleConfig(body=body, contact_timeconst=contact_timeconst,
+    exp = BicycleConfig(body=body, contact_timeconst=contact_timeconst, speed=speed,
                         task=BicycleTaskConfig(goal_distance=goal_distance))
     env = make_env(exp)
     cfg = default_train_config(exp)
@@ -89,9 +89,16 @@ def main(argv: list[str] | None = None) -> int:
                         "so its 10 s rides are 50 m and a 30 m goal caps the progress ratio at 0.6: use 54)")
     p.add_argument("--gains", default="2,2.5,0.3,0.3",
                    help="--write-checkpoint: the controller's kp,a,b,kd, or kp,a,b,kd,goal_lean")
+    for name, default, what in (("kp", KP, "N m per rad of steering error"), ("a", A, "steer per rad of roll"),
+                                 ("b", B, "steer per rad/s of roll rate"), ("kd", KD, "N m per rad/s of steering rate")):
+        p.add_argument(f"--{name}", default=",".join(f"{x:g}" for x in default),
+                       help=f"the grid's {name} values ({what}), comma-separated (default: %(default)s)")
     p.add_argument("--contact-timeconst", type=float,
                    help="the MJX body's tyre contact time constant (s): the grid's rides, or, with "
                         "--write-checkpoint, the one recorded with the run")
+    p.add_argument("--speed", type=float,
+                   help="the MJX body's forward speed (m/s; default: the parameter set's): the grid's rides, or, "
+                        "with --write-checkpoint, the one recorded with the run")
     args = p.parse_args(argv)
     if args.rides <= 0 or args.steps <= 0:
         p.error(f"--rides and --steps must be positive, got {args.rides} and {args.steps}")
@@ -99,6 +106,14 @@ def main(argv: list[str] | None = None) -> int:
         goal_leans = [float(x) for x in args.goal_leans.split(",") if x.strip()]
     except ValueError:
         p.error(f"--goal-leans must be comma-separated numbers (rad), got {args.goal_leans!r}")
+    axes = {}
+    for name in ("kp", "a", "b", "kd"):
+        try:
+            axes[name] = [float(x) for x in getattr(args, name).split(",") if x.strip()]
+        except ValueError:
+            axes[name] = []
+        if not axes[name]:
+            p.error(f"--{name} must be one or more comma-separated numbers, got {getattr(args, name)!r}")
     if args.write_checkpoint:
         try:
             gains = [float(x) for x in args.gains.split(",")]
@@ -107,7 +122,8 @@ def main(argv: list[str] | None = None) -> int:
         if len(gains) not in (4, 5):
             p.error(f"--gains must be four numbers kp,a,b,kd or five kp,a,b,kd,goal_lean, got {args.gains!r}")
         try:
-            write_checkpoint(args.write_checkpoint, args.body, gains, args.contact_timeconst, args.goal_distance)
+            write_checkpoint(args.write_checkpoint, args.body, gains, args.contact_timeconst, args.goal_distance,
+                             args.speed)
         except (ValueError, FileExistsError) as e:
             p.error(str(e))
         print(f"wrote {args.write_checkpoint}: the linear controller {dict(zip(GAIN_NAMES, gains))} on {args.body}")
@@ -120,10 +136,13 @@ def main(argv: list[str] | None = None) -> int:
     from mbptt_mjx.experiments.bicycle import BODIES, BicycleConfig, evaluate, linear_gains, make_env
     if args.body not in BODIES:
         p.error(f"unknown body {args.body!r}; choose one of {', '.join(BODIES)}")
-    env = make_env(BicycleConfig(body=args.body, task=BicycleTaskConfig(randomise_start=True,
-                                                                        goal_distance=args.goal_distance),
-                                 contact_timeconst=args.contact_timeconst))
-    grid = list(itertools.product(KP, A, B, KD, goal_leans or [None]))
+    try:
+        env = make_env(BicycleConfig(body=args.body, task=BicycleTaskConfig(randomise_start=True,
+                                                                            goal_distance=args.goal_distance),
+                                     contact_timeconst=args.contact_timeconst, speed=args.speed))
+    except ValueError as e:
+        p.error(str(e))
+    grid = list(itertools.product(axes["kp"], axes["a"], axes["b"], axes["kd"], goal_leans or [None]))
     # each controller's weights on the first five observations (experiments.bicycle.linear_gains; without a
     # goal lean the fifth, on sin(psi_g), is 0)
     w = np.array([(linear_gains(*g) + [0.0])[:5] for g in grid], np.float32)
@@ -162,7 +181,7 @@ def main(argv: list[str] | None = None) -> int:
         atomic_write_json(args.out, {
             "command": "python scripts/bicycle_linear_controllers.py " + " ".join(sys.argv[1:] if argv is None else argv),
             "body": args.body, "rides": args.rides, "steps": args.steps, "start": "randomise_start (seed 0)",
-            "contact_timeconst": args.contact_timeconst, "goal_leans": goal_leans,
+            "contact_timeconst": args.contact_timeconst, "speed": args.speed, "goal_leans": goal_leans,
             "goal_distance": args.goal_distance,
             "machine": {**machine_info(), "load_average_1min": os.getloadavg()[0]}, "wall_s": wall,
             "controllers_balancing_every_ride": full, "controllers": rows})

@@ -237,6 +237,10 @@ def test_bad_parameter_sets_and_options_are_refused():
         MJXBicycleBody("randlov", contact_timeconst=0.005)
     with pytest.raises(ValueError, match="the analytic body has no tyre contacts.*0.02"):
         B.BicycleConfig(body="analytic", contact_timeconst=0.02)
+    with pytest.raises(ValueError, match="the analytic body rides at Randløv's 10 km/h.*3.0 m/s"):
+        B.BicycleConfig(body="analytic", speed=3.0)
+    with pytest.raises(ValueError, match=r"speed must be in \(0, 20\] m/s, got 25.0"):
+        B.BicycleConfig(body="mjx-benchmark", speed=25.0)
 
 
 def test_the_contact_time_constant_reaches_the_tyres_and_a_checkpoint():
@@ -253,6 +257,29 @@ def test_the_contact_time_constant_reaches_the_tyres_and_a_checkpoint():
     old = B.BicycleConfig(body="mjx-randlov").to_json()
     del old["contact_timeconst"]  # a checkpoint written before the option existed
     assert B.BicycleConfig.from_json(old).contact_timeconst is None
+
+
+def test_the_speed_option_sets_the_drive_and_the_tasks_speed():
+    """BicycleConfig.speed rides an MJX body at that speed: the drive holds it (the settled start and a
+    second of riding move forward at it, not at the parameter set's 5 m/s), the task's progress ratio
+    counts it, and the config survives a checkpoint's JSON (older ones, without it, keep the set's)."""
+    cfg = B.BicycleConfig(body="mjx-benchmark", speed=2.78)
+    env = B.make_env(cfg)
+    assert env.body.speed == pytest.approx(2.78) and env.params.v == pytest.approx(2.78)
+    assert B.make_env(B.BicycleConfig(body="mjx-benchmark")).params.v == pytest.approx(5.0)
+    body = env.body
+    s = body.init(R.initial_state(env.params))
+    m, d = body.mj_model, mujoco.MjData(body.mj_model)
+    d.qpos[:], d.qvel[:] = np.asarray(s.qpos), np.asarray(s.qvel)
+    d.ctrl[body.ids["drive"]] = body.drive_ctrl
+    for _ in range(100 * body.substeps):  # one second, on CPU MuJoCo with the body's own model
+        mujoco.mj_step(m, d)
+    ridden = np.hypot(*(d.qpos[:2] - np.asarray(s.qpos)[:2]))  # the rear frame's free joint, x and y
+    assert ridden == pytest.approx(2.78, rel=0.01)
+    assert B.BicycleConfig.from_json(cfg.to_json()) == cfg
+    old = B.BicycleConfig(body="mjx-benchmark").to_json()
+    del old["speed"]
+    assert B.BicycleConfig.from_json(old).speed is None
 
 
 # ---- the CLI ---------------------------------------------------------------------

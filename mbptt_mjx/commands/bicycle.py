@@ -124,6 +124,10 @@ def add_task_options(p: argparse.ArgumentParser) -> None:
     g.add_argument("--contact-timeconst", type=common.positive_float, metavar="S",
                    help="MJX bodies: the tyre contacts' time constant in s (default: the stiffest, 0.01 s; 0.02, "
                         "MuJoCo's default, keeps the gradient of long rides bounded: docs/bicycle_mjx.md)")
+    g.add_argument("--speed", type=common.positive_float, metavar="M/S",
+                   help="MJX bodies: the forward speed the rear drive holds, in m/s (default: the parameter set's: "
+                        "10 km/h for mjx-randlov, 5 m/s for mjx-benchmark; 2.78 rides mjx-benchmark at Randløv's "
+                        "10 km/h, below its self-stable window)")
 
 
 def experiment_config(args: argparse.Namespace):
@@ -137,7 +141,7 @@ def experiment_config(args: argparse.Namespace):
             goal_angle=args.goal_angle, goal_radius=args.goal_radius, horizon=args.steps,
             lean_noise=args.lean_noise,
         )
-        return BicycleConfig(body=args.body, task=task, contact_timeconst=args.contact_timeconst)
+        return BicycleConfig(body=args.body, task=task, contact_timeconst=args.contact_timeconst, speed=args.speed)
     except ValueError as e:
         raise CLIError(str(e)) from None
 

@@ -34,6 +34,7 @@ class BicycleConfig:
     task: BicycleTaskConfig = BicycleTaskConfig()
     actor: ActorConfig = THESIS_ACTOR
     contact_timeconst: float | None = None  # MJX bodies: the tyre contacts' time constant (s); None: the stiffest, 2 timesteps (10 ms)
+    speed: float | None = None  # MJX bodies: the forward speed the drive holds (m/s); None: the parameter set's
 
     def __post_init__(self):
         if self.body not in BODIES:
@@ -41,6 +42,11 @@ class BicycleConfig:
         if self.contact_timeconst is not None and self.body == "analytic":
             raise ValueError(f"the analytic body has no tyre contacts: a contact time constant "
                              f"({self.contact_timeconst!r} s) needs an MJX body ({', '.join(BODIES[1:])})")
+        if self.speed is not None and self.body == "analytic":
+            raise ValueError(f"the analytic body rides at Randløv's 10 km/h: a forward speed ({self.speed!r} m/s) "
+                             f"needs an MJX body ({', '.join(BODIES[1:])})")
+        if self.speed is not None and not (0 < self.speed <= 20):  # as MJXBicycleBody takes
+            raise ValueError(f"speed must be in (0, 20] m/s, got {self.speed!r}")
 
     def to_json(self) -> dict:
         d = dataclasses.asdict(self)
@@ -63,22 +69,25 @@ class BicycleConfig:
 
 
 def make_body(name: str, cfg: BicycleTaskConfig = BicycleTaskConfig(),
-              params: phys.BicycleParams = phys.BicycleParams(), contact_timeconst: float | None = None) -> Any:
+              params: phys.BicycleParams = phys.BicycleParams(), contact_timeconst: float | None = None,
+              speed: float | None = None) -> Any:
     """The body `name`. The analytic body takes the task's physics options (wheelbase, chord, clip_omega);
     an MJX body has none of them (its bicycle is a rigid-body model: a fallen bicycle lies on the ground),
-    but takes its tyre contacts' time constant (`MJXBicycleBody`'s `contact_timeconst`)."""
+    but takes its tyre contacts' time constant and its forward speed (`MJXBicycleBody`'s
+    `contact_timeconst` and `speed`; None: the parameter set's)."""
     if name == "analytic":
         return phys.RandlovBody(params, wheelbase=cfg.wheelbase, chord=cfg.chord, clip_omega=cfg.clip_omega)
     if name in ("mjx-randlov", "mjx-benchmark"):
-        return _mjx_body(name.removeprefix("mjx-"), bool(jax.config.jax_enable_x64), contact_timeconst)
+        return _mjx_body(name.removeprefix("mjx-"), bool(jax.config.jax_enable_x64), contact_timeconst, speed)
     raise ValueError(f"unknown body {name!r}; choose one of {', '.join(BODIES)}")
 
 
 @functools.lru_cache(maxsize=None)
-def _mjx_body(params: str, x64: bool, contact_timeconst: float | None):  # one body per set-up (building settles a ride)
+def _mjx_body(params: str, x64: bool, contact_timeconst: float | None, speed: float | None = None):
+    # one body per set-up (building settles a ride)
     from mbptt_mjx.bodies.bicycle_mjx import MJXBicycleBody
 
-    return MJXBicycleBody(params, contact_timeconst=contact_timeconst)
+    return MJXBicycleBody(params, contact_timeconst=contact_timeconst, speed=speed)
 
 
 def task_params(body: Any, params: phys.BicycleParams = phys.BicycleParams()) -> phys.BicycleParams:
@@ -105,7 +114,7 @@ def check_rides(body: Any, rides: int, what: str) -> None:
 
 
 def make_env(cfg: BicycleConfig, params: phys.BicycleParams = phys.BicycleParams()) -> BicycleEnv:
-    body = make_body(cfg.body, cfg.task, params, cfg.contact_timeconst)
+    body = make_body(cfg.body, cfg.task, params, cfg.contact_timeconst, cfg.speed)
     return BicycleEnv(body, cfg.task, task_params(body, params))
 
 
