@@ -165,3 +165,50 @@ def test_a_goal_lean_steers_the_linear_controller_toward_the_goal():
     assert out[0.0]["balanced_fraction"] == 1.0 and out[0.02]["balanced_fraction"] == 1.0
     assert out[0.02]["mean_progress_ratio"] > out[0.0]["mean_progress_ratio"] + 0.3
     assert out[-0.01]["mean_progress_ratio"] < out[0.0]["mean_progress_ratio"] - 0.1
+
+
+def test_the_linear_controller_scripts_grid_axes_and_speed_are_checked(capsys):
+    """`bicycle_linear_controllers.py --kp/--a/--b/--kd` take comma-separated numbers, and --speed needs
+    an MJX body: a bad value is named before anything is ridden or written."""
+    import importlib.util
+    from pathlib import Path
+
+    import pytest
+
+    root = Path(__file__).resolve().parents[1]
+    spec = importlib.util.spec_from_file_location("lin", root / "scripts" / "bicycle_linear_controllers.py")
+    script = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(script)
+    for argv, msg in ((["--kp", "2,x"], "--kp must be one or more comma-separated numbers, got '2,x'"),
+                      (["--kd", ""], "--kd must be one or more comma-separated numbers, got ''"),
+                      (["--body", "analytic", "--speed", "3"], "the analytic body rides at Randløv's 10 km/h")):
+        with pytest.raises(SystemExit) as e:
+            script.main(argv)
+        assert e.value.code == 2 and msg in capsys.readouterr().err
+
+
+def test_the_progress_bound_rides_the_turn_then_straight_path():
+    """scripts/bicycle_progress_bound.py: a goal dead ahead scores 1 (all the ride is gained); a goal 90
+    degrees off, turned toward on a 5 m circle and then ridden at, scores the closed form (the arc to
+    the tangent point, then the tangent: D - t + (L - r theta) over L); a deeper lean scores more."""
+    import importlib.util
+    import math
+    from pathlib import Path
+
+    import pytest
+
+    root = Path(__file__).resolve().parents[1]
+    spec = importlib.util.spec_from_file_location("bound", root / "scripts" / "bicycle_progress_bound.py")
+    script = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(script)
+    v, D, r = 2.78, 30.0, 5.0
+    lean = math.degrees(math.atan(v ** 2 / (script.G * r)))
+    assert script.mean_progress_ratio(v, D, lean, goal_angle_deg=0.0, angles=1) == pytest.approx(1.0, abs=1e-9)
+    L = v * 10.0
+    t = math.sqrt((D - r) ** 2 - r ** 2)
+    theta = math.pi - math.acos(r / (D - r))
+    want = (D - t + (L - r * theta)) / L
+    assert script.mean_progress_ratio(v, D, lean, goal_angle_deg=90.0, angles=1) == pytest.approx(want, abs=2e-3)
+    assert script.mean_progress_ratio(v, D, 6.0) < script.mean_progress_ratio(v, D, 10.0)
+    with pytest.raises(ValueError, match="lean_deg must be between 0 and 90 degrees, got 95"):
+        script.mean_progress_ratio(v, D, 95)

@@ -1,0 +1,86 @@
+"""A kinematic estimate of the best progress ratio a bicycle can score in the goal task, against its lean.
+
+The task's progress ratio is (d_0 - d_T) / (v T): the distance gained on the goal over the distance
+ridden in T = 10 s. A rider that turns toward the goal at a steady lean phi follows a circle of radius
+r = v^2 / (g tan phi) until it faces the goal, then rides straight at it. This script rides that path
+(kinematics only: no dynamics, no time to lean in, so the real bicycle scores less) for goals
+U(-goal_angle, goal_angle) degrees off the heading, and prints the mean ratio for each lean: what a
+steady lean of phi degrees allows at that speed and goal distance (docs/bicycle_mjx.md, "Sharper turns").
+
+    python scripts/bicycle_progress_bound.py --out assets/bicycle/progress_bound.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import sys
+
+import numpy as np
+
+G = 9.81  # m/s^2
+
+
+def mean_progress_ratio(speed: float, goal_distance: float, lean_deg: float, goal_angle_deg: float = 90.0,
+                        seconds: float = 10.0, angles: int = 181, ds: float = 0.01) -> float:
+    """The mean progress ratio of the turn-then-straight path at `speed` (m/s) toward goals
+    `goal_distance` m away and `angles` angles evenly spread over +-`goal_angle_deg`, turning at a
+    steady lean of `lean_deg` degrees (path stepped every `ds` m)."""
+    for name, value in (("speed", speed), ("goal_distance", goal_distance), ("seconds", seconds), ("ds", ds)):
+        if not value > 0:
+            raise ValueError(f"{name} must be positive, got {value!r}")
+    if not 0 < lean_deg < 90:
+        raise ValueError(f"lean_deg must be between 0 and 90 degrees, got {lean_deg!r}")
+    radius = speed ** 2 / (G * np.tan(np.radians(lean_deg)))
+    alpha = np.radians(np.linspace(-goal_angle_deg, goal_angle_deg, angles))
+    gx, gy = goal_distance * np.cos(alpha), goal_distance * np.sin(alpha)
+    x = np.zeros_like(alpha)
+    y = np.zeros_like(alpha)
+    h = np.zeros_like(alpha)
+    ridden = speed * seconds
+    for _ in range(int(round(ridden / ds))):
+        bearing = np.angle(np.exp(1j * (np.arctan2(gy - y, gx - x) - h)))  # wrapped to (-pi, pi]
+        h = h + np.clip(bearing, -ds / radius, ds / radius)  # turn at most at the radius, never past the goal
+        x, y = x + ds * np.cos(h), y + ds * np.sin(h)
+    return float(np.mean((goal_distance - np.hypot(gx - x, gy - y)) / ridden))
+
+
+def main(argv: list[str] | None = None) -> int:
+    p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    p.add_argument("--cases", default="2.78:30,5:54",
+                   help="comma-separated speed:goal_distance pairs (m/s : m); default: Randløv's 10 km/h with "
+                        "the task's 30 m goal, and the benchmark bicycle's 5 m/s with the 54 m goal")
+    p.add_argument("--leans", default="3,4,6,7,8,10,12", help="comma-separated steady leans (degrees); the task counts "
+                                                          "a bicycle past 12 (pi/15) as fallen")
+    p.add_argument("--goal-angle", type=float, default=90.0, help="goals up to this many degrees off the heading")
+    p.add_argument("--out", help="write the results as JSON (atomically)")
+    args = p.parse_args(argv)
+    try:
+        cases = [tuple(float(v) for v in c.split(":")) for c in args.cases.split(",")]
+        leans = [float(v) for v in args.leans.split(",")]
+    except ValueError:
+        p.error(f"--cases must be speed:distance pairs and --leans numbers, got {args.cases!r} and {args.leans!r}")
+    if any(len(c) != 2 for c in cases):
+        p.error(f"--cases must be speed:distance pairs, got {args.cases!r}")
+    rows = []
+    try:
+        for speed, distance in cases:
+            for lean in leans:
+                ratio = mean_progress_ratio(speed, distance, lean, args.goal_angle)
+                radius = speed ** 2 / (G * np.tan(np.radians(lean)))
+                rows.append({"speed": speed, "goal_distance": distance, "lean_deg": lean, "radius": radius,
+                             "mean_progress_ratio": ratio})
+                print(f"{speed:5.2f} m/s, goal {distance:4.0f} m, lean {lean:4.1f} deg (radius {radius:5.1f} m): "
+                      f"mean progress ratio {ratio:.3f}")
+    except ValueError as e:
+        p.error(str(e))
+    if args.out:
+        from mbptt_mjx.checkpoint import atomic_write_json
+
+        atomic_write_json(args.out, {
+            "command": "python scripts/bicycle_progress_bound.py " + " ".join(sys.argv[1:] if argv is None else argv),
+            "goal_angle": args.goal_angle, "seconds": 10.0, "rows": rows})
+    return 0
+
+
+if __name__ == "__main__":
+    sys.exit(main())
