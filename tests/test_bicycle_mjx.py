@@ -310,6 +310,9 @@ def test_simulate_prints_the_analytic_keys_for_an_mjx_body(capsys):
     assert rear_path == pytest.approx(0.6 * 10 / 3.6, rel=0.03)  # the drive held 10 km/h
     rc, _, err = _cli(capsys, "simulate", "--body", "mjx-randlov", "--wheelbase", "branch", "--steps", "5")
     assert rc == 2 and "--wheelbase branch is an option of the analytic body" in err
+    assert mj["speed"] == pytest.approx(10 / 3.6, rel=1e-3) and an["speed"] == pytest.approx(10 / 3.6, rel=1e-3)
+    rc, _, err = _cli(capsys, "simulate", "--body", "analytic", "--speed", "3", "--steps", "5")
+    assert rc == 2 and "--speed 3: the analytic body rides at Randløv's 10 km/h" in err
 
 
 def test_compare_json_and_plots(capsys, tmp_path):

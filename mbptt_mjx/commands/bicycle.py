@@ -40,6 +40,7 @@ def register(sub: argparse._SubParsersAction) -> None:
                         description="Open-loop ride of the original model (no omega clip, no noise) from the "
                                     "upright start: back tyre (0, 0), front tyre (0, l), heading +y.")
     add_body_option(s)
+    add_speed_option(s)
     s.add_argument("--torque", type=common.finite_float, default=0.0, help="T, handlebar torque (N m), applied as given")
     s.add_argument("--lean", type=common.finite_float, default=0.0, help="d, centre-of-mass displacement (m), as given")
     s.add_argument("--steps", type=common.positive_int, required=True, help="N, steps of 0.01 s")
@@ -108,6 +109,13 @@ def add_body_option(p: argparse.ArgumentParser) -> None:
                         "Randløv's or the Whipple benchmark's parameters (--model is accepted as an alias)")
 
 
+def add_speed_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--speed", type=common.positive_float, metavar="M/S",
+                   help="MJX bodies: the forward speed the rear drive holds, in m/s (default: the parameter set's: "
+                        "10 km/h for mjx-randlov, 5 m/s for mjx-benchmark; 2.78 rides mjx-benchmark at Randløv's "
+                        "10 km/h, below its self-stable window)")
+
+
 def add_task_options(p: argparse.ArgumentParser) -> None:
     from mbptt_mjx.tasks.bicycle import BicycleTaskConfig
 
@@ -124,10 +132,7 @@ def add_task_options(p: argparse.ArgumentParser) -> None:
     g.add_argument("--contact-timeconst", type=common.positive_float, metavar="S",
                    help="MJX bodies: the tyre contacts' time constant in s (default: the stiffest, 0.01 s; 0.02, "
                         "MuJoCo's default, keeps the gradient of long rides bounded: docs/bicycle_mjx.md)")
-    g.add_argument("--speed", type=common.positive_float, metavar="M/S",
-                   help="MJX bodies: the forward speed the rear drive holds, in m/s (default: the parameter set's: "
-                        "10 km/h for mjx-randlov, 5 m/s for mjx-benchmark; 2.78 rides mjx-benchmark at Randløv's "
-                        "10 km/h, below its self-stable window)")
+    add_speed_option(g)
 
 
 def experiment_config(args: argparse.Namespace):
@@ -153,13 +158,19 @@ def cmd_simulate(args: argparse.Namespace) -> int:
     from mbptt_mjx.experiments.bicycle import make_body, open_loop, task_params
 
     params = phys.BicycleParams()
+    if args.body == "analytic" and args.speed is not None:
+        raise CLIError(f"--speed {args.speed:g}: the analytic body rides at Randløv's 10 km/h; the forward speed is "
+                       f"an option of the MJX bodies")
     if args.body == "analytic":  # the original model: no omega clip
         body = phys.RandlovBody(params, wheelbase=args.wheelbase, clip_omega=False)
     elif args.wheelbase != "always":
         raise CLIError(f"--wheelbase {args.wheelbase} is an option of the analytic body's kinematics; "
                        f"the {args.body} body has none")
     else:
-        body = make_body(args.body)
+        try:
+            body = make_body(args.body, speed=args.speed)
+        except ValueError as e:
+            raise CLIError(str(e)) from None
     try:
         s0 = phys.initial_state(task_params(body, params), omega=args.omega0)
         traj = open_loop(body, s0, args.torque, args.lean, args.steps)
@@ -169,7 +180,8 @@ def cmd_simulate(args: argparse.Namespace) -> int:
              "x_f": "xf", "y_f": "yf", "x_b": "xb", "y_b": "yb", "psi": "psi"}
     out = {k: np.asarray(getattr(traj, f)).tolist() for k, f in names.items()}
     out["fallen_at"] = phys.fallen_at(out["omega"])
-    out.update(body=args.body, model=args.body, torque=args.torque, lean=args.lean, steps=args.steps, dt=float(params.dt))
+    out.update(body=args.body, model=args.body, torque=args.torque, lean=args.lean, steps=args.steps, dt=float(params.dt),
+               speed=float(task_params(body, params).v))
     if args.json:
         common.emit_json(out)
     else:
