@@ -92,7 +92,8 @@ def main(argv: list[str] | None = None) -> int:
     for name, default, what in (("kp", KP, "N m per rad of steering error"), ("a", A, "steer per rad of roll"),
                                  ("b", B, "steer per rad/s of roll rate"), ("kd", KD, "N m per rad/s of steering rate")):
         p.add_argument(f"--{name}", default=",".join(f"{x:g}" for x in default),
-                       help=f"the grid's {name} values ({what}), comma-separated (default: %(default)s)")
+                       help=f"the grid's {name} values ({what}), comma-separated (default: %(default)s; "
+                            f"--write-checkpoint takes --gains instead)")
     p.add_argument("--contact-timeconst", type=float,
                    help="the MJX body's tyre contact time constant (s): the grid's rides, or, with "
                         "--write-checkpoint, the one recorded with the run")

@@ -28,6 +28,10 @@ def mean_progress_ratio(speed: float, goal_distance: float, lean_deg: float, goa
     for name, value in (("speed", speed), ("goal_distance", goal_distance), ("seconds", seconds), ("ds", ds)):
         if not value > 0:
             raise ValueError(f"{name} must be positive, got {value!r}")
+    if not 0 <= goal_angle_deg <= 180:
+        raise ValueError(f"goal_angle_deg must be between 0 and 180 degrees, got {goal_angle_deg!r}")
+    if not (isinstance(angles, int) and angles >= 1):
+        raise ValueError(f"angles must be a positive integer, got {angles!r}")
     if not 0 < lean_deg < 90:
         raise ValueError(f"lean_deg must be between 0 and 90 degrees, got {lean_deg!r}")
     radius = speed ** 2 / (G * np.tan(np.radians(lean_deg)))

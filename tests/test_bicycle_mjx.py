@@ -293,10 +293,12 @@ def _cli(capsys, *argv):
 
 def test_simulate_prints_the_analytic_keys_for_an_mjx_body(capsys):
     """`simulate --body mjx-randlov` answers with the analytic model's JSON keys, from the same start,
-    and the MJX bicycle under a steering torque steers left and falls to the right (as the analytic one)."""
+    and the MJX bicycle under a steering torque steers left and falls to the right (as the analytic one);
+    `--speed` rides it at that speed (here 3 m/s against the set's 10 km/h)."""
     import json
 
-    rc, out, err = _cli(capsys, "simulate", "--body", "mjx-randlov", "--torque", "0.5", "--steps", "60", "--json")
+    rc, out, err = _cli(capsys, "simulate", "--body", "mjx-randlov", "--speed", "3", "--torque", "0.5", "--steps",
+                        "60", "--json")
     assert rc == 0, err
     mj = json.loads(out)
     rc, out, _ = _cli(capsys, "simulate", "--body", "analytic", "--torque", "0.5", "--steps", "60", "--json")
@@ -307,10 +309,10 @@ def test_simulate_prints_the_analytic_keys_for_an_mjx_body(capsys):
     assert mj["theta"][30] > 0.05 and an["theta"][30] > 0.05  # steered left
     assert mj["omega"][-1] < -0.01 and an["omega"][-1] < -0.01  # leaning right
     rear_path = np.sum(np.hypot(np.diff(mj["x_b"]), np.diff(mj["y_b"])))
-    assert rear_path == pytest.approx(0.6 * 10 / 3.6, rel=0.03)  # the drive held 10 km/h
+    assert rear_path == pytest.approx(0.6 * 3.0, rel=0.03)  # the drive held 3 m/s
     rc, _, err = _cli(capsys, "simulate", "--body", "mjx-randlov", "--wheelbase", "branch", "--steps", "5")
     assert rc == 2 and "--wheelbase branch is an option of the analytic body" in err
-    assert mj["speed"] == pytest.approx(10 / 3.6, rel=1e-3) and an["speed"] == pytest.approx(10 / 3.6, rel=1e-3)
+    assert mj["speed"] == 3.0 and an["speed"] == pytest.approx(10 / 3.6, rel=1e-3)
     rc, _, err = _cli(capsys, "simulate", "--body", "analytic", "--speed", "3", "--steps", "5")
     assert rc == 2 and "--speed 3: the analytic body rides at Randløv's 10 km/h" in err
 
@@ -337,6 +339,22 @@ def test_compare_json_and_plots(capsys, tmp_path):
     assert res["cases"]["torque"]["torque"] == 0.1 and res["cases"]["roll"]["omega0"] == 0.02
     assert json.loads((tmp_path / "compare.json").read_text())["cases"] == res["cases"]
     assert (tmp_path / "compare.png").stat().st_size > 10_000
+
+
+def test_compare_rides_a_controller_on_both_bodies_at_10_kmh():
+    """compare's controlled ride: the checkpoint's task and actor on the analytic body without the MJX
+    run's tyre contacts (it has none: that config used to raise after the open-loop rides) and on
+    mjx-randlov with them; a run trained at another speed is refused, naming it (the analytic body
+    rides at 10 km/h only)."""
+    import dataclasses
+
+    soft = B.BicycleConfig(body="mjx-randlov", contact_timeconst=0.02)
+    cfgs = B.compare_configs(soft)
+    assert cfgs["mujoco"] == soft
+    assert cfgs["analytic"] == dataclasses.replace(soft, body="analytic", contact_timeconst=None)
+    assert B.make_env(cfgs["analytic"]).body.name == "analytic"
+    with pytest.raises(ValueError, match=r"trained at 3 m/s \(--speed\)"):
+        B.compare_configs(dataclasses.replace(soft, speed=3.0))
 
 
 def test_checkpoints_of_another_body_are_refused():

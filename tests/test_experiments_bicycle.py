@@ -167,10 +167,12 @@ def test_a_goal_lean_steers_the_linear_controller_toward_the_goal():
     assert out[-0.01]["mean_progress_ratio"] < out[0.0]["mean_progress_ratio"] - 0.1
 
 
-def test_the_linear_controller_scripts_grid_axes_and_speed_are_checked(capsys):
+def test_the_linear_controller_scripts_grid_axes_and_speed_are_checked(capsys, tmp_path):
     """`bicycle_linear_controllers.py --kp/--a/--b/--kd` take comma-separated numbers, and --speed needs
-    an MJX body: a bad value is named before anything is ridden or written."""
+    an MJX body: a bad value is named before anything is ridden or written; the axes given are the
+    grid ridden (not the script's defaults)."""
     import importlib.util
+    import json
     from pathlib import Path
 
     import pytest
@@ -185,6 +187,11 @@ def test_the_linear_controller_scripts_grid_axes_and_speed_are_checked(capsys):
         with pytest.raises(SystemExit) as e:
             script.main(argv)
         assert e.value.code == 2 and msg in capsys.readouterr().err
+    out = tmp_path / "grid.json"
+    assert script.main(["--body", "analytic", "--rides", "2", "--steps", "10", "--kp", "3", "--a", "1,2", "--b", "0",
+                        "--kd", "0.1", "--out", str(out)]) == 0
+    rows = json.loads(out.read_text())["controllers"]
+    assert sorted((r["kp"], r["a"], r["b"], r["kd"]) for r in rows) == [(3.0, 1.0, 0.0, 0.1), (3.0, 2.0, 0.0, 0.1)]
 
 
 def test_the_progress_bound_rides_the_turn_then_straight_path():

@@ -298,7 +298,8 @@ def cmd_eval(args: argparse.Namespace) -> int:
     tk = train.env.cfg
     result = evaluate_checkpoint(train, ts, args.episodes, args.seed, tk.horizon)
     result.update(iteration=meta["iteration"], seed=args.seed, steps=tk.horizon, goal_distance=tk.goal_distance,
-                  goal_angle=tk.goal_angle, goal_radius=tk.goal_radius, lean_noise=tk.lean_noise)
+                  goal_angle=tk.goal_angle, goal_radius=tk.goal_radius, lean_noise=tk.lean_noise,
+                  body=train.env.body.name, speed=float(train.env.params.v))
     if args.json:
         common.emit_json(result)
     else:
@@ -311,7 +312,6 @@ def cmd_eval(args: argparse.Namespace) -> int:
 
 
 def cmd_compare(args: argparse.Namespace) -> int:
-    import dataclasses
     from pathlib import Path
 
     import jax
@@ -324,6 +324,10 @@ def cmd_compare(args: argparse.Namespace) -> int:
     ckpt_parts = None
     if args.checkpoint:  # checked before anything is simulated
         ckpt_parts = common.load_checkpoint(args.checkpoint, lambda m: rebuild(m, expect_body=B.COMPARE_BODIES))
+        try:
+            configs = B.compare_configs(B.BicycleConfig.from_json(ckpt_parts[2]["config"]))
+        except ValueError as e:
+            raise CLIError(str(e)) from None
     params = phys.BicycleParams()
     dt = float(params.dt)
     bodies = {"analytic": phys.RandlovBody(params, clip_omega=False), "mujoco": B.make_body("mjx-randlov")}
@@ -340,10 +344,8 @@ def cmd_compare(args: argparse.Namespace) -> int:
         key = jax.random.key(args.controlled_steps)
         bike, goal = train.env.sample_start(key)
         one = unstack(ts.params, 0)
-        ctl = {}
-        for label, name in (("analytic", "analytic"), ("mujoco", "mjx-randlov")):
-            env = B.make_env(dataclasses.replace(exp, body=name))
-            ctl[label] = B.controlled_ride(env, train.policy, one, bike, goal, args.controlled_steps)
+        ctl = {label: B.controlled_ride(B.make_env(cfg), train.policy, one, bike, goal, args.controlled_steps)
+               for label, cfg in configs.items()}
         rides["controller"] = ctl
         result["cases"]["controller"] = {"checkpoint": str(args.checkpoint), "trained_on": exp.body,
                                          "steps": args.controlled_steps, "goal": np.asarray(goal).tolist(),

@@ -242,6 +242,18 @@ def default_train_config(exp: BicycleConfig | None = None):
 COMPARE_BODIES = ("analytic", "mjx-randlov")
 
 
+def compare_configs(exp: BicycleConfig) -> dict[str, BicycleConfig]:
+    """The two bodies' configs that ride a controller trained with `exp` side by side: its task and actor
+    on the analytic body and on `mjx-randlov` (with `exp`'s tyre contacts, which the analytic body has
+    none of). ValueError for a run trained at another speed than Randløv's 10 km/h, which the analytic
+    body cannot ride."""
+    if exp.speed is not None:
+        raise ValueError(f"this checkpoint was trained at {exp.speed:g} m/s (--speed); compare rides the analytic "
+                         f"body and mjx-randlov at Randløv's 10 km/h: use a run trained without --speed")
+    return {"analytic": dataclasses.replace(exp, body="analytic", contact_timeconst=None),
+            "mujoco": dataclasses.replace(exp, body="mjx-randlov")}
+
+
 def ride_metrics(a: phys.BikeState, b: phys.BikeState, dt: float) -> dict:
     """Numbers of two rides (stacked BikeState views of the same length): each one's time to fall
     (|omega| > pi/15, s, None if never), the RMS roll difference and the largest distance between the
