@@ -127,6 +127,7 @@ def test_a_linear_controller_rides_in_the_thesis_actor_and_starts_a_run(tmp_path
                "5", "--val-episodes", "2", "--eval-every", "1", "--seeds", "2", "--lr", "1e-12", "--out", str(out),
                "--no-progress"])
     assert rc == 0, capsys.readouterr().err
+    assert "differs from the checkpoint's in task.horizon 1000 -> 5" in capsys.readouterr().err  # said, not refused
     trained = json.loads((out / "metrics.json").read_text())
     assert trained["init_from"]["checkpoint"].startswith(str(start))
     from mbptt_mjx.commands import bicycle as cmd

@@ -251,6 +251,21 @@ def metrics_from_history(hist: Any) -> dict:
     }
 
 
+def config_changes(old: Any, new: Any, prefix: str = "") -> list[str]:
+    """'key old -> new' for each setting that differs between two experiment configs (JSON dicts; nested
+    dicts by dotted key); [] if either is not a dict."""
+    if not isinstance(old, dict) or not isinstance(new, dict):
+        return []
+    out = []
+    for k in sorted(set(old) | set(new)):
+        a, b = old.get(k), new.get(k)
+        if isinstance(a, dict) and isinstance(b, dict):
+            out += config_changes(a, b, f"{prefix}{k}.")
+        elif a != b:
+            out.append(f"{prefix}{k} {a!r} -> {b!r}")
+    return out
+
+
 def start_params(args: argparse.Namespace, rebuild: Callable[[dict], Any], actor: Any,
                  meta: dict) -> tuple[Any, dict]:
     """(one seed's actor parameters of --init-from, `meta` with them recorded as "init_from"), or
@@ -270,6 +285,10 @@ def start_params(args: argparse.Namespace, rebuild: Callable[[dict], Any], actor
     if train.actor != actor:
         raise CLIError(f"--init-from {args.init_from}: its actor {dataclasses.asdict(train.actor)} is not this "
                        f"run's {dataclasses.asdict(actor)}")
+    changes = config_changes(source.get("config"), meta.get("config"))
+    if changes:  # allowed (a start for another horizon, speed, ...), but said: a forgotten option shows here
+        log(f"--init-from {args.init_from}: this run's experiment differs from the checkpoint's in "
+            f"{'; '.join(changes)}")
     params = jax.tree_util.tree_map(lambda x: x[0], ts.params)
     return params, dict(meta, init_from={"checkpoint": str(where), "iteration": source["iteration"],
                                          "seed": int(source["seeds"][0]), "config": source.get("config")})
