@@ -273,6 +273,16 @@ def test_an_mjx_bicycle_is_a_gymnasium_env_too_and_its_fall_ends_the_ride():
     assert abs(omega) >= TERMINATE_AT and np.isfinite(obs).all() and np.isfinite(r)
 
 
+def test_bicycle_env_takes_the_mjx_bodies_speed_and_contacts():
+    """Bicycle-v0's ``speed`` and ``contact_timeconst`` reach the MJX body (so a baseline rides the
+    task BPTT trained on, e.g. mjx-benchmark at 10 km/h), and the analytic body refuses a speed."""
+    env = bicycle(body="mjx-benchmark", speed=2.78, contact_timeconst=0.02)
+    assert env.config.speed == 2.78 and env.config.contact_timeconst == 0.02
+    assert env.jax_env.params.v == pytest.approx(2.78) and env.jax_env.body.contact_timeconst == 0.02
+    with pytest.raises(ValueError, match="the analytic body rides at Randløv's 10 km/h"):
+        bicycle(body="analytic", speed=3.0)
+
+
 def test_bicycle_seeding_fixes_the_rides(short_ride):
     firsts = [short_ride.reset(seed=s)[0] for s in (11, 11, 12)]
     assert np.array_equal(firsts[0], firsts[1]) and not np.array_equal(firsts[0], firsts[2])

@@ -6,8 +6,10 @@ It wraps the very JAX env the BPTT learner trains on
 bicycles on MJX) behind one jitted ``reset`` and one jitted ``step``
 (:mod:`mbptt_mjx.baselines.jax_gym`, which also says how it is seeded).
 
-- kwargs: ``body`` (one of experiments.bicycle.BODIES) and any field of
-  :class:`~mbptt_mjx.tasks.bicycle.BicycleTaskConfig` (``reward``,
+- kwargs: ``body`` (one of experiments.bicycle.BODIES), the MJX bodies'
+  ``contact_timeconst`` and ``speed`` (:class:`~mbptt_mjx.experiments.bicycle.BicycleConfig`'s;
+  e.g. ``body="mjx-benchmark", speed=2.78`` rides it at Randløv's 10 km/h), and
+  any field of :class:`~mbptt_mjx.tasks.bicycle.BicycleTaskConfig` (``reward``,
   ``terminate``, ``goal_angle``, ``horizon``, ``lean_noise``, ...), whose
   defaults are the BPTT task's.
 - observation ``Box(-1, 1, (6,))``: the task's squashed lean, lean rate,
@@ -43,15 +45,17 @@ TASK_FIELDS = tuple(f.name for f in dataclasses.fields(BicycleTaskConfig))
 
 
 class BicycleGymEnv(JaxGymEnv):
-    """``mbptt/Bicycle-v0``: kwargs ``body`` ("analytic" | "mjx-randlov" | "mjx-benchmark") and the
-    task's options (:data:`TASK_FIELDS`)."""
+    """``mbptt/Bicycle-v0``: kwargs ``body`` ("analytic" | "mjx-randlov" | "mjx-benchmark"), the MJX
+    bodies' ``contact_timeconst`` (s) and ``speed`` (m/s), and the task's options (:data:`TASK_FIELDS`)."""
 
-    def __init__(self, body: str = "analytic", **task: Any):
+    def __init__(self, body: str = "analytic", contact_timeconst: float | None = None,
+                 speed: float | None = None, **task: Any):
         check_choice("body", body, BODIES)
         bad = sorted(set(task) - set(TASK_FIELDS))
         if bad:
             raise ValueError(f"unknown bicycle task option {bad[0]!r}; choose from {', '.join(TASK_FIELDS)}")
-        self.config = BicycleConfig(body=body, task=BicycleTaskConfig(**task))
+        self.config = BicycleConfig(body=body, task=BicycleTaskConfig(**task),
+                                    contact_timeconst=contact_timeconst, speed=speed)
         jax_env = make_env(self.config)
         self._wrap(jax_env, gym.spaces.Box(-1.0, 1.0, (jax_env.obs_size,), np.float32),
                    gym.spaces.Box(-1.0, 1.0, (jax_env.action_size,), np.float32))
