@@ -162,9 +162,10 @@ def whipple_table() -> str:
     ])
 
 
-def compare_table() -> str:
-    """The analytic against the MJX (randlov) bicycle (`mbptt bicycle compare`)."""
-    d = _load("bicycle/compare/compare.json")
+def compare_table(rel: str = "bicycle/compare/compare.json", cases: tuple[str, ...] | None = None) -> str:
+    """The analytic against the MJX (randlov) bicycle (`mbptt bicycle compare`): the rows of `cases`
+    (None: all) of the file `rel`."""
+    d = _load(rel)
     lines = ["| case | fell after (analytic) | fell after (MJX) | RMS roll difference (rad) | largest path deviation (m) "
              "| compared steps |", "|---|---|---|---|---|---|"]
 
@@ -172,6 +173,8 @@ def compare_table() -> str:
         return "never" if x is None else f"{x:.2f} s"
 
     for case, r in d["cases"].items():
+        if cases is not None and case not in cases:
+            continue
         label = {"torque": f"torque T = {r.get('torque')} N m", "lean": f"lean d = {r.get('lean')} m",
                  "roll": f"initial roll {r.get('omega0')} rad",
                  "controller": f"trained controller ({r.get('trained_on')} body)"}.get(case, case)
@@ -313,6 +316,7 @@ TABLES = {
     "bicycle": bicycle_table,
     "whipple": whipple_table,
     "compare": compare_table,
+    "compare_mjx_trained": lambda: compare_table("bicycle/compare_mjx_trained/compare.json", ("controller",)),
     "render": render_table,
     "baselines_maze": baselines_maze_table,
     "baselines_organism": baselines_organism_table,
