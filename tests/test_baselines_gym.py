@@ -318,7 +318,7 @@ def dataclasses_replace(obj, **kw):
 
 @pytest.mark.parametrize("kwargs, match", [
     ({"body": "mjx"}, r"unknown body 'mjx'; choose one of analytic, mjx-randlov, mjx-benchmark"),
-    ({"speed": 3.0}, r"unknown bicycle task option 'speed'; choose from reward, penalties, .*horizon"),
+    ({"velocity": 3.0}, r"unknown bicycle task option 'velocity'; choose from reward, penalties, .*horizon"),
     ({"goal_angle": 200.0}, r"goal-angle must be between 0 and 180 degrees, got 200.0"),
     ({"reward": "distance"}, r"unknown reward 'distance'; choose one of goal, forward"),
 ])
