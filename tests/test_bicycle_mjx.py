@@ -239,8 +239,8 @@ def test_bad_parameter_sets_and_options_are_refused():
         B.BicycleConfig(body="analytic", contact_timeconst=0.02)
     with pytest.raises(ValueError, match="the analytic body rides at Randløv's 10 km/h.*3.0 m/s"):
         B.BicycleConfig(body="analytic", speed=3.0)
-    with pytest.raises(ValueError, match=r"speed must be in \(0, 20\] m/s, got 25.0"):
-        B.BicycleConfig(body="mjx-benchmark", speed=25.0)
+    with pytest.raises(ValueError, match=r"speed must be in \(0, 20\] m/s, got 25.0"):  # the body's own check
+        B.make_env(B.BicycleConfig(body="mjx-benchmark", speed=25.0))
 
 
 def test_the_contact_time_constant_reaches_the_tyres_and_a_checkpoint():

@@ -45,8 +45,6 @@ class BicycleConfig:
         if self.speed is not None and self.body == "analytic":
             raise ValueError(f"the analytic body rides at Randløv's 10 km/h: a forward speed ({self.speed!r} m/s) "
                              f"needs an MJX body ({', '.join(BODIES[1:])})")
-        if self.speed is not None and not (0 < self.speed <= 20):  # as MJXBicycleBody takes
-            raise ValueError(f"speed must be in (0, 20] m/s, got {self.speed!r}")
 
     def to_json(self) -> dict:
         d = dataclasses.asdict(self)
@@ -83,7 +81,7 @@ def make_body(name: str, cfg: BicycleTaskConfig = BicycleTaskConfig(),
 
 
 @functools.lru_cache(maxsize=None)
-def _mjx_body(params: str, x64: bool, contact_timeconst: float | None, speed: float | None = None):
+def _mjx_body(params: str, x64: bool, contact_timeconst: float | None, speed: float | None):
     # one body per set-up (building settles a ride)
     from mbptt_mjx.bodies.bicycle_mjx import MJXBicycleBody
 
