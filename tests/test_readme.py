@@ -30,3 +30,21 @@ def test_a_hand_edited_number_is_caught(tmp_path):
     (tmp_path / "README.md").write_text(edited)
     r = check(tmp_path / "README.md")
     assert r.returncode == 1 and "maze" in r.stderr
+
+
+def readme_commands() -> list[str]:
+    """The commands of the README's first code block (its two set-up commands), comments dropped."""
+    text = (ROOT / "README.md").read_text()
+    block = text.split("```bash\n", 1)[1].split("```", 1)[0]
+    return [line.strip() for line in block.splitlines() if line.strip() and not line.lstrip().startswith("#")]
+
+
+def test_ci_runs_exactly_the_readmes_test_command():
+    commands = readme_commands()
+    assert len(commands) == 2, commands
+    test_command = commands[1]
+    assert "pytest" in test_command and "torch==2.13.0" in test_command
+    ci = [line.strip() for line in (ROOT / ".ci" / "run").read_text().splitlines()]
+    assert test_command in ci, f".ci/run does not run the README's test command {test_command!r}"
+    # set -e makes a failing install stop CI; pytest's own exit code (1 failures, 5 no tests) is the script's
+    assert "set -euo pipefail" in ci and ci[-1] == test_command
