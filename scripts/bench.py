@@ -40,6 +40,8 @@ import json
 import sys
 import time
 
+from mbptt_mjx.commands.options import list_type, positive_int
+
 SECTIONS = ("organism", "mgu_backward", "breakdown", "time_to_target", "startup", "bicycle", "maze", "render")
 
 
@@ -67,10 +69,12 @@ def parse_overrides(text: str | None) -> dict:
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--only", default=",".join(SECTIONS), help=f"comma-separated sections from {SECTIONS}")
-    p.add_argument("--batches", default="100,1000,10000", help="organism batch sizes")
+    p.add_argument("--batches", default="100,1000,10000", type=list_type(positive_int, "batch sizes"),
+                   help="organism batch sizes, comma-separated")
     p.add_argument("--bodies", default="analytic,mjx", help="organism bodies")
     p.add_argument("--bicycle-bodies", default="analytic,mjx-randlov,mjx-benchmark", help="bicycle bodies")
-    p.add_argument("--bicycle-batches", default="100", help="bicycle batch sizes (rides)")
+    p.add_argument("--bicycle-batches", default="100", type=list_type(positive_int, "batch sizes"),
+                   help="bicycle batch sizes (rides), comma-separated")
     p.add_argument("--bicycle-steps", type=int, default=1000, help="control steps per bicycle ride")
     p.add_argument("--bicycle-remat", action="store_true",
                    help="bicycle rows: the gradient recomputes each control step (rollout's remat)")
@@ -116,10 +120,10 @@ def main(argv: list[str] | None = None) -> int:
         result.update(jax=jax.__version__, device=bench.device_name())
     if "organism" in only:
         result["organism"] = bench.bench_rows("organism", args.bodies.split(","),
-                                              [int(b) for b in args.batches.split(",")])
+                                              args.batches)
         checkpoint_partial()
     if "mgu_backward" in only:
-        result["mgu_backward"] = bench.mgu_backward_ab([int(b) for b in args.batches.split(",")])
+        result["mgu_backward"] = bench.mgu_backward_ab(args.batches)
         checkpoint_partial()
     if "breakdown" in only:
         result["breakdown"] = bench.breakdown(args.breakdown_iterations)
@@ -151,7 +155,7 @@ def main(argv: list[str] | None = None) -> int:
     if "bicycle" in only:
         # batch-major, each row written as it is done: a killed run keeps the rows it finished
         result["bicycle"] = []
-        for n in [int(n) for n in args.bicycle_batches.split(",") if n]:
+        for n in args.bicycle_batches:
             for b in [b for b in args.bicycle_bodies.split(",") if b]:
                 try:
                     row = bench.throughput("bicycle", b, n, steps=args.bicycle_steps, min_time=float("inf"),

@@ -37,6 +37,7 @@ import itertools
 import sys
 import time
 
+from mbptt_mjx.commands.options import finite_float, list_type
 from mbptt_mjx.tasks.bicycle import BicycleTaskConfig
 
 KP = (2.0, 5.0, 10.0)  # N m per rad of steering error (T = 2 a0)
@@ -80,18 +81,18 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--write-checkpoint", metavar="DIR",
                    help="ride no grid: write a run folder DIR whose checkpoint holds the controller --gains in the "
                         "thesis actor (a start for `mbptt bicycle train --init-from DIR`), and exit")
-    p.add_argument("--goal-leans", default="",
+    p.add_argument("--goal-leans", default="", type=list_type(finite_float, "numbers (rad)", empty=True),
                    help="comma-separated goal leans g (rad): each grid controller also leans into the turn toward "
                         "the goal, omega_ref = -g sin(psi_g), once per g (the grid grows by that factor); default: "
                         "no goal term")
     p.add_argument("--goal-distance", type=float, default=BicycleTaskConfig.goal_distance,
                    help="m from the front tyre to the goal (the task's default: 30; mjx-benchmark rides at 5 m/s, "
                         "so its 10 s rides are 50 m and a 30 m goal caps the progress ratio at 0.6: use 54)")
-    p.add_argument("--gains", default="2,2.5,0.3,0.3",
+    p.add_argument("--gains", default="2,2.5,0.3,0.3", type=list_type(finite_float, "numbers"),
                    help="--write-checkpoint: the controller's kp,a,b,kd, or kp,a,b,kd,goal_lean")
     for name, default, what in (("kp", KP, "N m per rad of steering error"), ("a", A, "steer per rad of roll"),
                                  ("b", B, "steer per rad/s of roll rate"), ("kd", KD, "N m per rad/s of steering rate")):
-        p.add_argument(f"--{name}", default=",".join(f"{x:g}" for x in default),
+        p.add_argument(f"--{name}", default=",".join(f"{x:g}" for x in default), type=list_type(finite_float, "numbers"),
                        help=f"the grid's {name} values ({what}), comma-separated (default: %(default)s; "
                             f"--write-checkpoint takes --gains instead)")
     p.add_argument("--contact-timeconst", type=float,
@@ -103,25 +104,11 @@ def main(argv: list[str] | None = None) -> int:
     args = p.parse_args(argv)
     if args.rides <= 0 or args.steps <= 0:
         p.error(f"--rides and --steps must be positive, got {args.rides} and {args.steps}")
-    try:
-        goal_leans = [float(x) for x in args.goal_leans.split(",") if x.strip()]
-    except ValueError:
-        p.error(f"--goal-leans must be comma-separated numbers (rad), got {args.goal_leans!r}")
-    axes = {}
-    for name in ("kp", "a", "b", "kd"):
-        try:
-            axes[name] = [float(x) for x in getattr(args, name).split(",") if x.strip()]
-        except ValueError:
-            axes[name] = []
-        if not axes[name]:
-            p.error(f"--{name} must be one or more comma-separated numbers, got {getattr(args, name)!r}")
+    goal_leans, axes = args.goal_leans, {name: getattr(args, name) for name in ("kp", "a", "b", "kd")}
     if args.write_checkpoint:
-        try:
-            gains = [float(x) for x in args.gains.split(",")]
-        except ValueError:
-            gains = []
+        gains = args.gains
         if len(gains) not in (4, 5):
-            p.error(f"--gains must be four numbers kp,a,b,kd or five kp,a,b,kd,goal_lean, got {args.gains!r}")
+            p.error(f"--gains must be four numbers kp,a,b,kd or five kp,a,b,kd,goal_lean, got {len(gains)}: {gains}")
         try:
             write_checkpoint(args.write_checkpoint, args.body, gains, args.contact_timeconst, args.goal_distance,
                              args.speed)

@@ -17,6 +17,8 @@ import sys
 
 import numpy as np
 
+from mbptt_mjx.commands.options import finite_float, list_type
+
 G = 9.81  # m/s^2
 
 
@@ -48,23 +50,25 @@ def mean_progress_ratio(speed: float, goal_distance: float, lean_deg: float, goa
     return float(np.mean((goal_distance - np.hypot(gx - x, gy - y)) / ridden))
 
 
+def speed_distance(text: str) -> tuple[float, float]:
+    """One --cases entry, 'speed:distance' (m/s : m)."""
+    parts = text.split(":")
+    if len(parts) != 2:
+        raise argparse.ArgumentTypeError(f"expected speed:distance, got {text!r}")
+    return finite_float(parts[0]), finite_float(parts[1])
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
-    p.add_argument("--cases", default="2.78:30,5:54",
+    p.add_argument("--cases", default="2.78:30,5:54", type=list_type(speed_distance, "speed:distance pairs"),
                    help="comma-separated speed:goal_distance pairs (m/s : m); default: Randløv's 10 km/h with "
                         "the task's 30 m goal, and the benchmark bicycle's 5 m/s with the 54 m goal")
-    p.add_argument("--leans", default="3,4,6,7,8,10,12", help="comma-separated steady leans (degrees); the task counts "
+    p.add_argument("--leans", default="3,4,6,7,8,10,12", type=list_type(finite_float, "numbers"), help="comma-separated steady leans (degrees); the task counts "
                                                           "a bicycle past 12 (pi/15) as fallen")
     p.add_argument("--goal-angle", type=float, default=90.0, help="goals up to this many degrees off the heading")
     p.add_argument("--out", help="write the results as JSON (atomically)")
     args = p.parse_args(argv)
-    try:
-        cases = [tuple(float(v) for v in c.split(":")) for c in args.cases.split(",")]
-        leans = [float(v) for v in args.leans.split(",")]
-    except ValueError:
-        p.error(f"--cases must be speed:distance pairs and --leans numbers, got {args.cases!r} and {args.leans!r}")
-    if any(len(c) != 2 for c in cases):
-        p.error(f"--cases must be speed:distance pairs, got {args.cases!r}")
+    cases, leans = args.cases, args.leans
     rows = []
     try:
         for speed, distance in cases:

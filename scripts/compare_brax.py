@@ -33,19 +33,9 @@ ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
 from mbptt_mjx.baselines.config import COMPARE_LEARNERS, BraxCompareConfig  # noqa: E402
-from mbptt_mjx.commands.options import add_field_options, field_values  # noqa: E402
+from mbptt_mjx.commands.options import add_field_options, field_values, finite_float, list_type  # noqa: E402
 
 FIELDS = [f for f in BraxCompareConfig.__dataclass_fields__]
-
-
-def _targets(text: str) -> list[float]:
-    try:
-        values = [float(x) for x in text.split(",") if x.strip()]
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected comma-separated numbers, got {text!r}") from None
-    if not values:
-        raise argparse.ArgumentTypeError("expected at least one target")
-    return values
 
 
 def _learners(text: str) -> list[str]:
@@ -65,7 +55,7 @@ def parse(argv: list[str] | None = None) -> argparse.Namespace:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=_Help)
     p.add_argument("--only", type=_learners, default=",".join(COMPARE_LEARNERS),
                    help="comma-separated learners to train, in this order")
-    p.add_argument("--targets", type=_targets, default="20,22,23",
+    p.add_argument("--targets", type=list_type(finite_float, "validation rewards"), default="20,22,23",
                    help="comma-separated validation rewards to time")
     p.add_argument("--out", help="write the result (JSON) to this file, atomically, after each learner")
     p.add_argument("--json", action="store_true", help="print the result as one JSON object on stdout")

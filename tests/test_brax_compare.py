@@ -77,7 +77,7 @@ def _script():
 
 @pytest.mark.parametrize("argv, match", [
     (["--only", "bptt,sac"], r"unknown learner\(s\) \['sac'\]; choose from bptt, apg, ppo"),
-    (["--targets", "20,x"], r"expected comma-separated numbers, got '20,x'"),
+    (["--targets", "20,x"], r"expected comma-separated validation rewards, got '20,x' \(expected a finite number"),
     (["--budget-s", "-3"], r"expected a positive number, got -3"),
     (["--body", "rigid"], r"invalid choice: 'rigid'"),
 ])

@@ -182,8 +182,11 @@ def test_the_linear_controller_scripts_grid_axes_and_speed_are_checked(capsys, t
     spec = importlib.util.spec_from_file_location("lin", root / "scripts" / "bicycle_linear_controllers.py")
     script = importlib.util.module_from_spec(spec)
     spec.loader.exec_module(script)
-    for argv, msg in ((["--kp", "2,x"], "--kp must be one or more comma-separated numbers, got '2,x'"),
-                      (["--kd", ""], "--kd must be one or more comma-separated numbers, got ''"),
+    for argv, msg in ((["--kp", "2,x"], "argument --kp: expected comma-separated numbers, got '2,x' (expected a "
+                                        "finite number, got 'x')"),
+                      (["--kd", ""], "argument --kd: expected one or more comma-separated numbers, got ''"),
+                      (["--write-checkpoint", str(tmp_path / "w"), "--gains", "1,2,3"],
+                       "--gains must be four numbers kp,a,b,kd or five kp,a,b,kd,goal_lean, got 3: [1.0, 2.0, 3.0]"),
                       (["--body", "analytic", "--speed", "3"], "the analytic body rides at Randløv's 10 km/h")):
         with pytest.raises(SystemExit) as e:
             script.main(argv)
@@ -195,7 +198,7 @@ def test_the_linear_controller_scripts_grid_axes_and_speed_are_checked(capsys, t
     assert sorted((r["kp"], r["a"], r["b"], r["kd"]) for r in rows) == [(3.0, 1.0, 0.0, 0.1), (3.0, 2.0, 0.0, 0.1)]
 
 
-def test_the_progress_bound_rides_the_turn_then_straight_path():
+def test_the_progress_bound_rides_the_turn_then_straight_path(capsys):
     """scripts/bicycle_progress_bound.py: a goal dead ahead scores 1 (all the ride is gained); a goal 90
     degrees off, turned toward on a 5 m circle and then ridden at, scores the closed form (the arc to
     the tangent point, then the tangent: D - t + (L - r theta) over L); a deeper lean scores more."""
@@ -220,3 +223,9 @@ def test_the_progress_bound_rides_the_turn_then_straight_path():
     assert script.mean_progress_ratio(v, D, 6.0) < script.mean_progress_ratio(v, D, 10.0)
     with pytest.raises(ValueError, match="lean_deg must be between 0 and 90 degrees, got 95"):
         script.mean_progress_ratio(v, D, 95)
+    for argv, msg in ((["--cases", "5:54,3"], "argument --cases: expected comma-separated speed:distance pairs, got "
+                                              "'5:54,3' (expected speed:distance, got '3')"),
+                      (["--leans", "4,deep"], "argument --leans: expected comma-separated numbers, got '4,deep'")):
+        with pytest.raises(SystemExit) as e:
+            script.main(argv)
+        assert e.value.code == 2 and msg in capsys.readouterr().err

@@ -5,7 +5,7 @@ import dataclasses
 
 import pytest
 
-from mbptt_mjx.commands.options import add_field_options, field_help, field_values
+from mbptt_mjx.commands.options import add_field_options, field_help, field_values, finite_float, list_type, positive_int
 from mbptt_mjx.learn.config import SAMPLINGS, TrainConfig
 
 
@@ -57,3 +57,19 @@ def test_train_options_are_the_train_config_fields():
     acts = {a.dest: a for a in p._actions}
     assert acts["sampling"].choices == list(SAMPLINGS) and acts["sampling"].default is None
     assert acts["batch_size"].help.startswith(field_help(TrainConfig)["batch_size"])
+
+
+def test_a_list_option_parses_every_entry_and_names_the_bad_one():
+    p = argparse.ArgumentParser(exit_on_error=False)
+    p.add_argument("--batches", type=list_type(positive_int, "batch sizes"), default="100,1000")
+    p.add_argument("--leans", type=list_type(finite_float, "numbers", empty=True), default="")
+    args = p.parse_args([])
+    assert args.batches == [100, 1000] and args.leans == []  # string defaults are parsed too
+    assert p.parse_args(["--batches", " 3, 4,", "--leans", "0.5,-1"]).batches == [3, 4]
+    assert p.parse_args(["--leans", "0.5,-1"]).leans == [0.5, -1.0]
+    for argv, message in ((["--batches", "100,0"], r"expected comma-separated batch sizes, got '100,0' "
+                                                    r"\(expected a positive integer, got 0\)"),
+                          (["--batches", ","], "expected one or more comma-separated batch sizes, got ','"),
+                          (["--leans", "1,x"], "got '1,x' \\(expected a finite number, got 'x'\\)")):
+        with pytest.raises(argparse.ArgumentError, match=message):
+            p.parse_args(argv)

@@ -47,6 +47,24 @@ SEED_LIMIT = 2**63  # jax.random.key takes a signed 64-bit seed; the maze's Seed
 seed = _number_type(int, lambda v: 0 <= v < SEED_LIMIT, "a seed between 0 and 2**63 - 1")
 
 
+def list_type(item: Callable[[str], Any], what: str, *, empty: bool = False) -> Callable[[str], list]:
+    """An argparse `type` for a comma-separated list of `item`s (an argparse type such as
+    `finite_float`, which names a bad entry), e.g. ``--batches 100,1000``; one or more entries
+    unless `empty` (then ``""`` is the empty list). `what` names the entries in the message."""
+
+    def convert(text: str) -> list:
+        parts = [p.strip() for p in text.split(",") if p.strip()]
+        if not parts and not empty:
+            raise argparse.ArgumentTypeError(f"expected one or more comma-separated {what}, got {text!r}")
+        try:
+            return [item(p) for p in parts]
+        except argparse.ArgumentTypeError as e:
+            raise argparse.ArgumentTypeError(f"expected comma-separated {what}, got {text!r} ({e})") from None
+
+    convert.__name__ = f"list of {what}".replace(" ", "_")
+    return convert
+
+
 def episodes_type(limit: int, what: str = "episodes") -> Callable[[str], int]:
     """--episodes: a positive integer up to `limit` (all of them are evaluated
     in one batch, held in memory at once)."""
