@@ -223,7 +223,10 @@ def time_to_target(target: float, body: str, max_seconds: float, overrides: dict
         return time.perf_counter() - t0 > max_seconds
 
     fit(train, [0], progress=False, hooks=[watch, stop_at(target)], precompile=True)
+    import jax
+
     return {"body": body, "target": target, "device": device_name(), "overrides": overrides,
+            "jax_devices": jax.device_count(),  # the batch is split over all of them (learn.train)
             "seconds": reached.get("s"), "iteration": reached.get("it"),
             "gave_up_after_s": None if reached else best.get("elapsed_s"),
             "best_validation": best["value"], "best_at_iteration": best["iteration"],
