@@ -4,7 +4,8 @@
 Sections (``--only a,b``; default all that the machine allows):
 
 * ``organism``: control steps/s forward and with gradients, analytic and MJX
-  bodies, at several batch sizes (`mbptt_mjx.bench.throughput`);
+  bodies, at several batch sizes (`mbptt_mjx.bench.throughput`; ``--organism-remat``:
+  the gradient recomputes each control step);
 * ``mgu_backward``: the analytic organism's forward and gradient time with the MGU's
   written-out backward (the default) against JAX's own derivative of the same
   formula, alternated in one process (`mbptt_mjx.bench.mgu_backward_ab`; at ``--batches``);
@@ -78,6 +79,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--bicycle-steps", type=int, default=1000, help="control steps per bicycle ride")
     p.add_argument("--bicycle-remat", action="store_true",
                    help="bicycle rows: the gradient recomputes each control step (rollout's remat)")
+    p.add_argument("--organism-remat", action="store_true",
+                   help="organism rows: the gradient recomputes each control step (rollout's remat)")
     p.add_argument("--target", type=float, action="append",
                    help="time-to-target validation rewards (default 23.88 analytic; 23.0 mjx)")
     p.add_argument("--max-seconds", type=float, default=600, help="give up on a time-to-target after this")
@@ -119,8 +122,8 @@ def main(argv: list[str] | None = None) -> int:
 
         result.update(jax=jax.__version__, device=bench.device_name())
     if "organism" in only:
-        result["organism"] = bench.bench_rows("organism", args.bodies.split(","),
-                                              args.batches)
+        result["organism"] = bench.bench_rows("organism", args.bodies.split(","), args.batches,
+                                              remat=args.organism_remat)
         checkpoint_partial()
     if "mgu_backward" in only:
         result["mgu_backward"] = bench.mgu_backward_ab(args.batches)

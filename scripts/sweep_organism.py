@@ -16,6 +16,7 @@ Example (the screens of docs/organism.md, "Variants that did not lift the platea
 
     python scripts/sweep_organism.py assets/organism/sweeps/spec_screen.json --out screen.json
     python scripts/sweep_organism.py spec.json --only 0,3 --out part.json   # a subset (e.g. one per process)
+    python scripts/sweep_organism.py spec.json --fresh 20000 --out s.json   # + each seed on 20,000 fresh episodes
 """
 
 from __future__ import annotations
@@ -26,8 +27,12 @@ import json
 import sys
 import time
 
+from mbptt_mjx.commands.options import nonneg_int, seed
 
-def run_entry(sp: dict) -> dict:
+
+def run_entry(sp: dict, fresh: int = 0, fresh_seed: int = 1) -> dict:
+    """Train one spec entry; with `fresh` > 0 also score every seed's final parameters on
+    `fresh` new episodes drawn from `fresh_seed` (`mbptt organism eval`'s numbers)."""
     import numpy as np
 
     from mbptt_mjx.experiments.organism import OrganismConfig, default_train_config, make_env
@@ -43,12 +48,19 @@ def run_entry(sp: dict) -> dict:
     tc = dataclasses.replace(default_train_config(cfg), **sp.get("train", {}))
     seeds = [int(s) for s in sp.get("seeds", [0, 1, 2])]
     t0 = time.perf_counter()
-    _, hist = fit(make_train(make_env(cfg), cfg.actor, tc), seeds, progress=False)
+    train = make_train(make_env(cfg), cfg.actor, tc)
+    ts, hist = fit(train, seeds, progress=False)
+    wall = time.perf_counter() - t0
     final = hist.validation_reward[-1]
-    return {"name": sp["name"], "seeds": seeds, "final": final, "mean": float(np.mean(final)),
-            "wall_s": time.perf_counter() - t0, "iteration": hist.iteration,
-            "validation_reward": hist.validation_reward, "wall_time": hist.wall_time,
-            "rollbacks": hist.rollbacks}
+    out = {"name": sp["name"], "seeds": seeds, "final": final, "mean": float(np.mean(final)),
+           "wall_s": wall, "iteration": hist.iteration,
+           "validation_reward": hist.validation_reward, "wall_time": hist.wall_time,
+           "rollbacks": hist.rollbacks}
+    if fresh:
+        from mbptt_mjx.commands.organism import evaluate
+
+        out[f"fresh_eval_{fresh}_seed{fresh_seed}"] = evaluate(train, ts, fresh, fresh_seed)
+    return out
 
 
 def main(argv: list[str] | None = None) -> int:
@@ -56,6 +68,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("spec", help="JSON file: a list of variants (see above)")
     p.add_argument("--only", help="comma-separated indices of the spec's entries to run (default: all)")
     p.add_argument("--out", help="write the results (a JSON list, rewritten atomically after each entry)")
+    p.add_argument("--fresh", type=nonneg_int, default=0, metavar="EPISODES",
+                   help="also score each seed's final parameters on this many fresh episodes (default: 0, off)")
+    p.add_argument("--fresh-seed", type=seed, default=1, help="the fresh episodes' seed (default: 1)")
     args = p.parse_args(argv)
     try:
         with open(args.spec) as f:
@@ -71,11 +86,13 @@ def main(argv: list[str] | None = None) -> int:
     results = []
     for i in idx:
         try:
-            r = run_entry(specs[i])
+            r = run_entry(specs[i], args.fresh, args.fresh_seed)
         except (TypeError, ValueError) as e:
             p.error(f"entry {i} ({specs[i]['name']!r}): {e}")
+        fresh = r.get(f"fresh_eval_{args.fresh}_seed{args.fresh_seed}")
         print(f"{r['name']:28s} mean={r['mean']:.3f} per-seed={[round(x, 3) for x in r['final']]} "
-              f"wall={r['wall_s']:.1f}s", flush=True)
+              f"wall={r['wall_s']:.1f}s" + (f" fresh={fresh['mean_reward']:.3f} (lowest "
+                                            f"{min(fresh['per_seed']):.3f})" if fresh else ""), flush=True)
         results.append(r)
         if args.out:
             from mbptt_mjx.checkpoint import atomic_write_json

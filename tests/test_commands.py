@@ -14,6 +14,7 @@ import pytest
 
 from mbptt_mjx import checkpoint as ckpt
 from mbptt_mjx.cli import main
+from mbptt_mjx.learn.train import TrainConfig
 
 FAST = ["--task", "fixed", "--memory", "none", "--hidden", "6", "--steps", "10", "--batch-size", "8",
         "--eval-every", "10", "--val-episodes", "32", "--no-progress", "--no-figures"]
@@ -231,3 +232,33 @@ def test_unwritable_output_folder_is_refused_also_as_root(tmp_path, capsys):
     for target in targets:
         code, _, err = run_cli(capsys, "organism", "train", *FAST, "--iterations", "10", "--out", target)
         assert code == 2 and "not writable" in err, (target, err)
+
+
+def test_the_sweep_scripts_fresh_scores_are_the_final_parameters_on_a_drawn_set(tmp_path, capsys):
+    """scripts/sweep_organism.py --fresh N --fresh-seed S scores each seed's final parameters on N
+    episodes drawn from S: with the validation set's own seed and size it must repeat the final
+    validation reward seed for seed (catches the initial or another seed's parameters scored, or
+    another sample drawn); a bad --fresh is refused naming it."""
+    import importlib.util
+
+    root = Path(__file__).resolve().parents[1]
+    spec = importlib.util.spec_from_file_location("sweep", root / "scripts" / "sweep_organism.py")
+    script = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(script)
+    val_seed, n = TrainConfig().val_seed, 16
+    entry = {"name": "tiny", "seeds": [0, 1], "org": {"memory_nodes": 2},
+             "train": {"iterations": 4, "eval_every": 2, "batch_size": 8, "val_episodes": n, "monitor_episodes": 8,
+                       "rollback": None}}
+    (tmp_path / "spec.json").write_text(json.dumps([entry]))
+    out = tmp_path / "out.json"
+    assert script.main([str(tmp_path / "spec.json"), "--fresh", str(n), "--fresh-seed", str(val_seed),
+                        "--out", str(out)]) == 0
+    (r,) = json.loads(out.read_text())
+    fresh = r[f"fresh_eval_{n}_seed{val_seed}"]
+    assert fresh["episodes"] == n and len(fresh["per_seed"]) == 2
+    assert fresh["per_seed"] == pytest.approx(r["final"], rel=1e-5)
+    assert r["validation_reward"][0] != r["final"]  # it trained: the first and last validations differ
+    capsys.readouterr()
+    with pytest.raises(SystemExit) as e:
+        script.main([str(tmp_path / "spec.json"), "--fresh", "-3"])
+    assert e.value.code == 2 and "argument --fresh: expected an integer >= 0, got -3" in capsys.readouterr().err
