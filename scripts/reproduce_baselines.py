@@ -16,7 +16,7 @@ The budgets are far below the thesis's (it trained the maze agents 100,000
 episodes, up to 50M steps): this script fits a shared 2-core CPU, one thread
 per run. The budgets are in RUNS.
 
-    taskset -c 1 python scripts/reproduce_baselines.py [--only maze|organism] [--dry-run]
+    taskset -c 1 python scripts/reproduce_baselines.py [--only maze|organism] [--dry-run] [--long]
 """
 
 from __future__ import annotations
@@ -44,22 +44,27 @@ RUNS = (
                       eval_every=3_000 if a in OFF_POLICY else 9_000)
        for t in ("fixed", "poe") for a in ("sac", "td3", "ddpg", "ppo", "a2c")]
 )
+# Long budgets, the issue's suggested 1M environment steps x 3 seeds, for the agents this CPU can afford
+# (PPO: about 35 min per seed on one shared core); `--long` runs them into assets/baselines/long/.
+LONG = OUT / "long"
+LONG_RUNS = [BaselineConfig(env="organism", algo="ppo", task="poe", memory="mgu", seeds=3, timesteps=1_000_000,
+                            eval_every=50_000)]
 BPTT_ITERATIONS = {"fixed": 300, "poe": 1500}  # enough to pass every baseline's final score
 BPTT_EVAL_EVERY = 10  # iterations between validations (fixed: 30,000 environment steps; poe: 90,000)
 
 
-def result_path(cfg: BaselineConfig) -> Path:
-    return OUT / f"{cfg.label()}.json"
+def result_path(cfg: BaselineConfig, folder: Path = OUT) -> Path:
+    return folder / f"{cfg.label()}.json"
 
 
-def run_baselines(only: str | None, dry: bool) -> None:
+def run_baselines(only: str | None, dry: bool, runs: list[BaselineConfig] = RUNS, folder: Path = OUT) -> None:
     from mbptt_mjx.baselines.sb3 import run_baseline
     from mbptt_mjx.checkpoint import atomic_write_json
 
-    for cfg in RUNS:
+    for cfg in runs:
         if only and cfg.env != only:
             continue
-        path = result_path(cfg)
+        path = result_path(cfg, folder)
         if path.exists() and json.loads(path.read_text())["config"]["timesteps"] == cfg.timesteps:
             print(f"skip {path.name} (done)", file=sys.stderr)
             continue
@@ -115,10 +120,13 @@ def plot(task: str) -> None:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    import numpy as np
 
     bptt = json.loads((OUT / f"bptt_{task}.json").read_text())
     runs = [json.loads(result_path(c).read_text()) for c in RUNS
             if c.env == "organism" and c.task == task and result_path(c).exists()]
+    long = [json.loads(result_path(c, LONG).read_text()) for c in LONG_RUNS
+            if c.env == "organism" and c.task == task and result_path(c, LONG).exists()]
     fig, axes = plt.subplots(1, 2, figsize=(11, 4))
     for ax, key, xlabel in ((axes[0], "env_steps", "environment steps"), (axes[1], "wall_s", "training time (s)")):
         b = bptt["curve"]
@@ -130,6 +138,13 @@ def plot(task: str) -> None:
             c = r["curve"]
             x = c["env_steps"] if key == "env_steps" else c["wall_s"][0]
             ax.plot(x, c["mean"], label=r["config"]["algo"].upper())
+        for r in long:  # every seed's curve (thin) and their mean (dashed)
+            c, cfg = r["curve"], r["config"]
+            line, = ax.plot(c["env_steps"] if key == "env_steps" else np.mean(c["wall_s"], axis=0), c["mean"], "--",
+                            label=f"{cfg['algo'].upper()}, {cfg['timesteps']:,} steps x {cfg['seeds']} seeds")
+            for i, values in enumerate(c["per_seed"]):
+                ax.plot(c["env_steps"] if key == "env_steps" else c["wall_s"][i], values, "-", lw=0.7, alpha=0.5,
+                        color=line.get_color())
         ax.set_xscale("symlog", linthresh=1e4 if key == "env_steps" else 1.0)
         ax.set_xlabel(xlabel)
         ax.set_ylabel("validation return (10,000 fixed episodes)")
@@ -147,10 +162,16 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--only", choices=["maze", "organism"], help="run only this env's baselines")
     p.add_argument("--dry-run", action="store_true", help="list what would run")
     p.add_argument("--plots-only", action="store_true", help="redraw the organism plots from the files")
+    p.add_argument("--long", action="store_true",
+                   help="also the long-budget runs (LONG_RUNS: 1M steps x 3 seeds, hours on this CPU), into "
+                        "assets/baselines/long/")
     args = p.parse_args(argv)
     OUT.mkdir(parents=True, exist_ok=True)
     if not args.plots_only:
         run_baselines(args.only, args.dry_run)
+        if args.long:
+            LONG.mkdir(exist_ok=True)
+            run_baselines(args.only, args.dry_run, LONG_RUNS, LONG)
     if args.dry_run or args.only == "maze":
         return 0
     from mbptt_mjx.checkpoint import atomic_write_json

@@ -27,7 +27,7 @@ import json
 import sys
 import time
 
-from mbptt_mjx.commands.options import nonneg_int, seed
+from mbptt_mjx.commands.options import list_type, nonneg_int, seed
 
 
 def run_entry(sp: dict, fresh: int = 0, fresh_seed: int = 1) -> dict:
@@ -66,7 +66,8 @@ def run_entry(sp: dict, fresh: int = 0, fresh_seed: int = 1) -> dict:
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("spec", help="JSON file: a list of variants (see above)")
-    p.add_argument("--only", help="comma-separated indices of the spec's entries to run (default: all)")
+    p.add_argument("--only", type=list_type(nonneg_int, "indices"),
+                   help="comma-separated indices of the spec's entries to run (default: all)")
     p.add_argument("--out", help="write the results (a JSON list, rewritten atomically after each entry)")
     p.add_argument("--fresh", type=nonneg_int, default=0, metavar="EPISODES",
                    help="also score each seed's final parameters on this many fresh episodes (default: 0, off)")
@@ -77,7 +78,7 @@ def main(argv: list[str] | None = None) -> int:
             specs = json.load(f)
         if not isinstance(specs, list) or not all(isinstance(s, dict) and "name" in s for s in specs):
             raise ValueError("the spec must be a JSON list of objects, each with a 'name'")
-        idx = [int(i) for i in args.only.split(",")] if args.only else list(range(len(specs)))
+        idx = args.only if args.only else list(range(len(specs)))
         bad = [i for i in idx if not 0 <= i < len(specs)]
         if bad:
             raise ValueError(f"--only indices {bad} are out of range 0..{len(specs) - 1}")
