@@ -279,18 +279,18 @@ def baselines_long_table() -> str:
     """The long-budget baselines (scripts/reproduce_baselines.py --long, assets/baselines/long/organism-*.json):
     every seed's final score, their spread and the worst seed, beside BPTT's end."""
     lines = ["| task | agent | env steps x seeds | training time per seed | final validation return: mean ± s.e. "
-             "over seeds | worst seed | best of the mean curve (at env steps) | BPTT at its end (steps, time) |",
+             "over seeds | worst seed | the mean curve: untrained, best after (at env steps) | BPTT at its end (steps, time) |",
              "|---|---|---|---|---|---|---|---|"]
     titles = {"fixed": "fixed food, no memory", "poe": "POE, MGU"}
     for path in sorted((ASSETS / "baselines" / "long").glob("organism-*.json")):
         r = json.loads(path.read_text())
         cfg, f, c = r["config"], r["final"], r["curve"]
         b = json.loads((ASSETS / "baselines" / f"bptt_{cfg['task']}.json").read_text())
-        best = max(range(len(c["mean"])), key=lambda i: c["mean"][i])
+        best = max(range(1, len(c["mean"])), key=lambda i: c["mean"][i])  # after the untrained point
         times = r["train_time_s"]
         lines.append(f"| {titles[cfg['task']]} | {cfg['algo'].upper()} | {cfg['timesteps']:,} x {cfg['seeds']} | "
                      f"{min(times) / 60:.0f}-{max(times) / 60:.0f} min | {f['mean']:.2f} ± {f['stderr']:.2f} | "
-                     f"{min(f['per_seed']):.2f} | {c['mean'][best]:.2f} ({c['env_steps'][best]:,}) | "
+                     f"{min(f['per_seed']):.2f} | {c['mean'][0]:.2f}, {c['mean'][best]:.2f} ({c['env_steps'][best]:,}) | "
                      f"{b['final']:.2f} ({b['curve']['env_steps'][-1]:,}, {b['curve']['wall_s'][-1]:.0f} s) |")
     lines += ["", "The issue's suggested budget for one agent: mean return of the deterministic policy on the same "
                   "validation set (10,000 episodes, seed 20231); ± the standard error over seeds. Standing still "
