@@ -292,7 +292,7 @@ def baselines_long_table() -> str:
                      f"{min(times) / 60:.0f}-{max(times) / 60:.0f} min | {f['mean']:.2f} ± {f['stderr']:.2f} | "
                      f"{min(f['per_seed']):.2f} | {c['mean'][0]:.2f}, {c['mean'][best]:.2f} ({c['env_steps'][best]:,}) | "
                      f"{b['final']:.2f} ({b['curve']['env_steps'][-1]:,}, {b['curve']['wall_s'][-1]:.0f} s) |")
-    lines += ["", "The issue's suggested budget for one agent: mean return of the deterministic policy on the same "
+    lines += ["", "1M environment steps per seed: mean return of the deterministic policy on the same "
                   "validation set (10,000 episodes, seed 20231); ± the standard error over seeds. Standing still "
                   "scores 10.73 on POE. One torch thread on one core of the shared 2-core CPU "
                   "(`assets/baselines/long/`, docs/baselines.md)."]
