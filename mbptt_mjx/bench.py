@@ -197,6 +197,8 @@ def time_to_target(target: float, body: str, max_seconds: float, overrides: dict
     (POE, MGU, the training defaults). `overrides`: TrainConfig / OrganismConfig fields
     that replace the defaults. `marks` (a dict) gets `unix`: the wall-clock time at which
     the target was reached (:func:`time_to_target_process` measures from process start)."""
+    import jax
+
     from mbptt_mjx.experiments.organism import OrganismConfig, default_train_config, make_env
     from mbptt_mjx.learn.fit import fit, stop_at
     from mbptt_mjx.learn.train import TrainConfig, make_train
@@ -223,8 +225,6 @@ def time_to_target(target: float, body: str, max_seconds: float, overrides: dict
         return time.perf_counter() - t0 > max_seconds
 
     fit(train, [0], progress=False, hooks=[watch, stop_at(target)], precompile=True)
-    import jax
-
     return {"body": body, "target": target, "device": device_name(), "overrides": overrides,
             "jax_devices": jax.device_count(),  # the batch is split over all of them (learn.train)
             "seconds": reached.get("s"), "iteration": reached.get("it"),

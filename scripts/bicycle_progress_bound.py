@@ -63,8 +63,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--cases", default="2.78:30,5:54", type=list_type(speed_distance, "speed:distance pairs"),
                    help="comma-separated speed:goal_distance pairs (m/s : m); default: Randløv's 10 km/h with "
                         "the task's 30 m goal, and the benchmark bicycle's 5 m/s with the 54 m goal")
-    p.add_argument("--leans", default="3,4,6,7,8,10,12", type=list_type(finite_float, "numbers"), help="comma-separated steady leans (degrees); the task counts "
-                                                          "a bicycle past 12 (pi/15) as fallen")
+    p.add_argument("--leans", default="3,4,6,7,8,10,12", type=list_type(finite_float, "numbers"),
+                   help="comma-separated steady leans (degrees); the task counts a bicycle past 12 (pi/15) as fallen")
     p.add_argument("--goal-angle", type=float, default=90.0, help="goals up to this many degrees off the heading")
     p.add_argument("--out", help="write the results as JSON (atomically)")
     args = p.parse_args(argv)
