@@ -32,6 +32,8 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
+from mbptt_mjx.commands.options import list_type, positive_float, positive_int  # noqa: E402
+
 KP, A, B, KD = 2.0, 2.5, 0.3, 0.3  # the linear controller (scripts/bicycle_linear_controllers.py's units)
 
 
@@ -89,17 +91,24 @@ def growth(body: str, rides: int, steps: int, marks: list[int], checkpoint: str,
             "median_growth_per_s": rate, "wall_s": time.perf_counter() - t0}
 
 
+def _timeconst(text: str) -> float | None:
+    """--contact-timeconsts entry: 'default' (None: the body's own) or a positive time in s."""
+    return None if text == "default" else positive_float(text)
+
+
 def main(argv: list[str] | None = None) -> int:
     p = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     p.add_argument("--bodies", default="analytic,mjx-randlov,mjx-benchmark", help="comma-separated bicycle bodies")
-    p.add_argument("--rides", type=int, default=8, help="rides per body (the task's default starts, seed 3)")
-    p.add_argument("--marks", default="50,100,150,200,250,300",
-                   help="comma-separated steps k: the gradient of the return up to step k (the last is the ride's length)")
+    p.add_argument("--rides", type=positive_int, default=8, help="rides per body (the task's default starts, seed 3)")
+    p.add_argument("--marks", type=list_type(positive_int, "step counts"), default=[50, 100, 150, 200, 250, 300],
+                   help="comma-separated steps k: the gradient of the return up to step k (the last is the ride's "
+                        "length; default 50,100,150,200,250,300)")
     p.add_argument("--checkpoint", default=str(ROOT / "assets" / "bicycle" / "goal90"),
                    help="the analytic body's controller: a run folder or checkpoint trained on it")
-    p.add_argument("--contact-timeconsts", default="default,0.02",
+    p.add_argument("--contact-timeconsts", type=list_type(_timeconst, "time constants ('default' or s)"),
+                   default=[None, 0.02],
                    help="MJX bodies: comma-separated tyre contact time constants in s, each a row ('default': "
-                        "the body's, 2 timesteps)")
+                        "the body's, 2 timesteps; default default,0.02)")
     p.add_argument("--out", help="write the results as JSON (atomically)")
     args = p.parse_args(argv)
     from mbptt_mjx.experiments.bicycle import BODIES
@@ -108,17 +117,7 @@ def main(argv: list[str] | None = None) -> int:
     bad = [b for b in bodies if b not in BODIES]
     if bad or not bodies:
         p.error(f"unknown body {bad or args.bodies!r}; choose from {', '.join(BODIES)}")
-    try:
-        marks = sorted({int(m) for m in args.marks.split(",") if m})
-    except ValueError:
-        p.error(f"--marks must be comma-separated step counts, got {args.marks!r}")
-    if not marks or marks[0] <= 0 or args.rides <= 0:
-        p.error(f"--marks must be positive step counts and --rides positive, got {args.marks!r} and {args.rides}")
-
-    try:
-        timeconsts = [None if t == "default" else float(t) for t in args.contact_timeconsts.split(",") if t]
-    except ValueError:
-        p.error(f"--contact-timeconsts must be 'default' or numbers (s), got {args.contact_timeconsts!r}")
+    marks, timeconsts = sorted(set(args.marks)), args.contact_timeconsts
     rows = []
     for body, tc in [(b, t) for b in bodies for t in ([None] if b == "analytic" else timeconsts)]:
         try:

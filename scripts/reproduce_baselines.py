@@ -16,7 +16,7 @@ The budgets are far below the thesis's (it trained the maze agents 100,000
 episodes, up to 50M steps): this script fits a shared 2-core CPU, one thread
 per run. The budgets are in RUNS.
 
-    taskset -c 1 python scripts/reproduce_baselines.py [--only maze|organism] [--dry-run] [--long]
+    taskset -c 1 python scripts/reproduce_baselines.py [--only maze|organism] [--algos a,b] [--dry-run] [--long]
 """
 
 from __future__ import annotations
@@ -31,17 +31,21 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[1]
 sys.path.insert(0, str(ROOT))
 
-from mbptt_mjx.baselines.config import OFF_POLICY, BaselineConfig  # noqa: E402
+from mbptt_mjx.baselines.config import ALGOS as ENV_ALGOS, BaselineConfig  # noqa: E402
+from mbptt_mjx.commands.options import list_type  # noqa: E402
+
+ALGOS = tuple(dict.fromkeys(a for algos in ENV_ALGOS.values() for a in algos))  # every agent of RUNS
 from mbptt_mjx.maze.mazes import MAZES  # noqa: E402
 
 OUT = ROOT / "assets" / "baselines"
-MAZE_STEPS, ORGANISM_OFF_POLICY_STEPS, ORGANISM_ON_POLICY_STEPS = 30_000, 30_000, 90_000
+# One budget per environment, the same for every agent (the issue's rule); the organism's 90,000 steps are 30
+# of the off-policy agents' 3,000-step rounds (SAC: about 8 ms per step on one core here, 12 min per seed).
+MAZE_STEPS, ORGANISM_STEPS = 30_000, 90_000
 RUNS = (
     [BaselineConfig(env="maze", algo=a, maze=m, memory=mem, timesteps=MAZE_STEPS, seeds=2, eval_every=5_000)
      for m in MAZES for mem in ("table", "none") for a in ("ppo", "a2c", "dqn")]
-    + [BaselineConfig(env="organism", algo=a, task=t, memory="none" if t == "fixed" else "mgu", seeds=1,
-                      timesteps=ORGANISM_OFF_POLICY_STEPS if a in OFF_POLICY else ORGANISM_ON_POLICY_STEPS,
-                      eval_every=3_000 if a in OFF_POLICY else 9_000)
+    + [BaselineConfig(env="organism", algo=a, task=t, memory="none" if t == "fixed" else "mgu", seeds=3,
+                      timesteps=ORGANISM_STEPS, eval_every=9_000)
        for t in ("fixed", "poe") for a in ("sac", "td3", "ddpg", "ppo", "a2c")]
 )
 # Long budgets, the issue's suggested 1M environment steps x 3 seeds, for the agents this CPU can afford
@@ -57,15 +61,24 @@ def result_path(cfg: BaselineConfig, folder: Path = OUT) -> Path:
     return folder / f"{cfg.label()}.json"
 
 
-def run_baselines(only: str | None, dry: bool, runs: list[BaselineConfig] = RUNS, folder: Path = OUT) -> None:
+def is_done(cfg: BaselineConfig, path: Path) -> bool:
+    """Whether `path` holds a result of `cfg`'s budget (timesteps and seeds)."""
+    if not path.exists():
+        return False
+    done = json.loads(path.read_text())["config"]
+    return (done["timesteps"], done["seeds"]) == (cfg.timesteps, cfg.seeds)
+
+
+def run_baselines(only: str | None, dry: bool, runs: list[BaselineConfig] = RUNS, folder: Path = OUT,
+                  algos: list[str] | None = None) -> None:
     from mbptt_mjx.baselines.sb3 import run_baseline
     from mbptt_mjx.checkpoint import atomic_write_json
 
     for cfg in runs:
-        if only and cfg.env != only:
+        if (only and cfg.env != only) or (algos and cfg.algo not in algos):
             continue
         path = result_path(cfg, folder)
-        if path.exists() and json.loads(path.read_text())["config"]["timesteps"] == cfg.timesteps:
+        if is_done(cfg, path):
             print(f"skip {path.name} (done)", file=sys.stderr)
             continue
         if dry:
@@ -165,14 +178,20 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--long", action="store_true",
                    help="also the long-budget runs (LONG_RUNS: 1M steps x 3 seeds, hours on this CPU), into "
                         "assets/baselines/long/")
+    p.add_argument("--algos", type=list_type(str, "agent"), default=None,
+                   help=f"run only these agents, comma-separated (from {', '.join(ALGOS)}; e.g. one list per "
+                        "core, the BPTT runs and plots come from the process without --algos)")
     args = p.parse_args(argv)
+    if args.algos and set(args.algos) - set(ALGOS):
+        p.error(f"--algos: unknown agent(s) {', '.join(sorted(set(args.algos) - set(ALGOS)))}; "
+                f"choose from {', '.join(ALGOS)}")
     OUT.mkdir(parents=True, exist_ok=True)
     if not args.plots_only:
-        run_baselines(args.only, args.dry_run)
+        run_baselines(args.only, args.dry_run, algos=args.algos)
         if args.long:
             LONG.mkdir(exist_ok=True)
-            run_baselines(args.only, args.dry_run, LONG_RUNS, LONG)
-    if args.dry_run or args.only == "maze":
+            run_baselines(args.only, args.dry_run, LONG_RUNS, LONG, algos=args.algos)
+    if args.dry_run or args.only == "maze" or args.algos:
         return 0
     from mbptt_mjx.checkpoint import atomic_write_json
 

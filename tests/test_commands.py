@@ -262,3 +262,31 @@ def test_the_sweep_scripts_fresh_scores_are_the_final_parameters_on_a_drawn_set(
     with pytest.raises(SystemExit) as e:
         script.main([str(tmp_path / "spec.json"), "--fresh", "-3"])
     assert e.value.code == 2 and "argument --fresh: expected an integer >= 0, got -3" in capsys.readouterr().err
+
+
+def test_the_baselines_script_gives_every_agent_of_an_env_one_budget_and_filters_agents(tmp_path, capsys):
+    """scripts/reproduce_baselines.py: every run of one env has the same budget (environment steps
+    and seeds: issue 15's rule); --algos runs only the agents it names and refuses an unknown one
+    naming it; a result file of another budget (more seeds) is not taken as done."""
+    import importlib.util
+
+    root = Path(__file__).resolve().parents[1]
+    spec = importlib.util.spec_from_file_location("reproduce_baselines", root / "scripts" / "reproduce_baselines.py")
+    script = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(script)
+    for env in ("maze", "organism"):
+        budgets = {(c.timesteps, c.seeds) for c in script.RUNS if c.env == env}
+        assert len(budgets) == 1, (env, budgets)
+    assert script.main(["--only", "organism", "--algos", "sac,ppo", "--dry-run"]) == 0
+    lines = capsys.readouterr().out.splitlines()
+    assert sorted(lines) == sorted(f"would run organism-{t}-analytic-{m}-{a} (90,000 steps x 3 seeds)"
+                                   for t, m in (("fixed", "none"), ("poe", "mgu")) for a in ("sac", "ppo"))
+    with pytest.raises(SystemExit) as e:
+        script.main(["--algos", "sac,foo", "--dry-run"])
+    assert e.value.code == 2 and "unknown agent(s) foo" in capsys.readouterr().err
+    cfg = next(c for c in script.RUNS if c.env == "organism")
+    path = tmp_path / "r.json"
+    path.write_text(json.dumps({"config": {"timesteps": cfg.timesteps, "seeds": cfg.seeds - 1}}))
+    assert not script.is_done(cfg, path)
+    path.write_text(json.dumps({"config": {"timesteps": cfg.timesteps, "seeds": cfg.seeds}}))
+    assert script.is_done(cfg, path)
