@@ -8,11 +8,13 @@ the best of a few repeats (:func:`best_seconds`), each ending in
 `block_until_ready`. Every row has the keys::
 
     system, body, batch, steps, device,
-    control_steps_per_s_forward, control_steps_per_s_grad, grad_over_forward, remat,
+    control_steps_per_s_forward, control_steps_per_s_grad, grad_over_forward, remat, microbatch,
     substeps, physics_steps_per_s_forward, physics_steps_per_s_grad   (MJX bodies: mjx.step calls/s)
 
 (`substeps` and the physics rates are None for an analytic body; `remat`: whether
-the gradient recomputed each control step.)
+the gradient recomputed each control step; `microbatch`: the trajectories per part
+when the gradient was summed over parts of the batch, as TrainConfig.microbatch does,
+else None.)
 :func:`time_to_target` times one seed of organism training from nothing to a
 validation reward; :func:`startup` the first chunk with and without the
 ahead-of-time compile; :func:`maze_table` times the full tabular table 3.2.
@@ -77,15 +79,21 @@ def _body_of(env: Any) -> Any:
 
 
 def throughput(system: str, body: str, batch: int, *, steps: int | None = None, device: str | None = None,
-               min_time: float = 1.0, max_repeats: int = 10, seed: int = 0, remat: bool = False) -> dict:
+               min_time: float = 1.0, max_repeats: int = 10, seed: int = 0, remat: bool = False,
+               microbatch: int | None = None) -> dict:
     """One benchmark row (see the module docstring) for `system`'s default experiment on `body`;
-    `remat`: the gradient recomputes each control step (`rollout`'s `remat`)."""
+    `remat`: the gradient recomputes each control step (`rollout`'s `remat`); `microbatch`: the
+    gradient is summed over parts of this many trajectories (`learn.train.sum_over_microbatches`,
+    the trainer's TrainConfig.microbatch); the forward pass is always the whole batch at once."""
     import jax
     import jax.numpy as jnp
 
     from mbptt_mjx.learn.rollout import episode_return, rollout
+    from mbptt_mjx.learn.train import sum_over_microbatches
     from mbptt_mjx.policy import apply_actor, init_actor
 
+    if microbatch is not None and (microbatch <= 0 or batch % microbatch):
+        raise ValueError(f"microbatch {microbatch} must be a positive divisor of the batch {batch}")
     env, actor, horizon = _experiment(system, body, steps)
     if system == "bicycle":
         from mbptt_mjx.experiments.bicycle import check_rides
@@ -98,12 +106,12 @@ def throughput(system: str, body: str, batch: int, *, steps: int | None = None, 
     def policy(p, obs):
         return apply_actor(actor, p, obs)
 
-    def mean_return(p, s):
+    def mean_return(p, s):  # over the whole batch; a part's share when given a part of it
         _, traj = jax.vmap(lambda s0: rollout(env, policy, p, s0, horizon, remat=remat))(s)
-        return jnp.mean(episode_return(traj))
+        return jnp.sum(episode_return(traj)) / batch
 
     forward = jax.jit(mean_return)
-    grad = jax.jit(jax.grad(mean_return))
+    grad = jax.jit(lambda p, s: sum_over_microbatches(jax.grad(mean_return), p, s, microbatch))
     jax.block_until_ready(forward(params, states))  # compile + warm up
     jax.block_until_ready(grad(params, states))
     t_fwd = best_seconds(lambda: forward(params, states), min_time, max_repeats)
@@ -116,6 +124,7 @@ def throughput(system: str, body: str, batch: int, *, steps: int | None = None, 
         "control_steps_per_s_grad": n / t_grad,
         "grad_over_forward": t_grad / t_fwd,
         "remat": remat,
+        "microbatch": microbatch,
         "substeps": substeps,
         "physics_steps_per_s_forward": None if substeps is None else n / t_fwd * substeps,
         "physics_steps_per_s_grad": None if substeps is None else n / t_grad * substeps,

@@ -5,7 +5,8 @@ Sections (``--only a,b``; default all that the machine allows):
 
 * ``organism``: control steps/s forward and with gradients, analytic and MJX
   bodies, at several batch sizes (`mbptt_mjx.bench.throughput`; ``--organism-remat``:
-  the gradient recomputes each control step);
+  the gradient recomputes each control step; ``--organism-microbatch N``: it is summed
+  over parts of N trajectories, as the trainer's ``--microbatch`` does);
 * ``mgu_backward``: the analytic organism's forward and gradient time with the MGU's
   written-out backward (the default) against JAX's own derivative of the same
   formula, alternated in one process (`mbptt_mjx.bench.mgu_backward_ab`; at ``--batches``);
@@ -20,8 +21,9 @@ Sections (``--only a,b``; default all that the machine allows):
   `mjx.step` calls/s) forward and with gradients, on ``--bicycle-bodies``
   (analytic, mjx-randlov, mjx-benchmark) at ``--bicycle-batches`` rides of
   ``--bicycle-steps`` control steps (``--bicycle-remat``: the gradient recomputes
-  each control step, so that large MJX batches fit; a row whose gradient does not
-  fit the device's memory is recorded as ``skipped``);
+  each control step, so that large MJX batches fit; ``--bicycle-microbatch N``: it
+  is summed over parts of N rides; a row whose gradient does not fit the device's
+  memory is recorded as ``skipped``);
 * ``maze``: wall time of the full tabular table 3.2;
 * ``render``: frames per second of `mbptt render`'s organism scene at each
   ``--render-sizes`` (render only, and with the mp4 encoding;
@@ -81,6 +83,11 @@ def main(argv: list[str] | None = None) -> int:
                    help="bicycle rows: the gradient recomputes each control step (rollout's remat)")
     p.add_argument("--organism-remat", action="store_true",
                    help="organism rows: the gradient recomputes each control step (rollout's remat)")
+    p.add_argument("--organism-microbatch", type=positive_int, default=None, metavar="N",
+                   help="organism rows: the gradient is summed over parts of N trajectories (the trainer's "
+                        "--microbatch; N divides each batch)")
+    p.add_argument("--bicycle-microbatch", type=positive_int, default=None, metavar="N",
+                   help="bicycle rows: the gradient is summed over parts of N rides (N divides each batch)")
     p.add_argument("--target", type=float, action="append",
                    help="time-to-target validation rewards (default 23.88 analytic; 23.0 mjx)")
     p.add_argument("--max-seconds", type=float, default=600, help="give up on a time-to-target after this")
@@ -123,7 +130,7 @@ def main(argv: list[str] | None = None) -> int:
         result.update(jax=jax.__version__, device=bench.device_name())
     if "organism" in only:
         result["organism"] = bench.bench_rows("organism", args.bodies.split(","), args.batches,
-                                              remat=args.organism_remat)
+                                              remat=args.organism_remat, microbatch=args.organism_microbatch)
         checkpoint_partial()
     if "mgu_backward" in only:
         result["mgu_backward"] = bench.mgu_backward_ab(args.batches)
@@ -162,12 +169,14 @@ def main(argv: list[str] | None = None) -> int:
             for b in [b for b in args.bicycle_bodies.split(",") if b]:
                 try:
                     row = bench.throughput("bicycle", b, n, steps=args.bicycle_steps, min_time=float("inf"),
-                                           max_repeats=3, remat=args.bicycle_remat)
+                                           max_repeats=3, remat=args.bicycle_remat,
+                                           microbatch=args.bicycle_microbatch)
                 except Exception as e:  # a batch this machine can't step, or whose gradient outgrows its memory
                     if not isinstance(e, ValueError) and "RESOURCE_EXHAUSTED" not in str(e):
                         raise
                     row = {"system": "bicycle", "body": b, "batch": n, "steps": args.bicycle_steps,
-                           "remat": args.bicycle_remat, "device": bench.device_name(),
+                           "remat": args.bicycle_remat, "microbatch": args.bicycle_microbatch,
+                           "device": bench.device_name(),
                            "skipped": str(e).splitlines()[0][:500]}
                 result["bicycle"].append(row)
                 checkpoint_partial()

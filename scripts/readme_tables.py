@@ -246,17 +246,22 @@ def bc_first(b: dict) -> float:
 
 
 def baselines_organism_table() -> str:
-    """The organism's baselines beside BPTT on the same validation set (assets/baselines/organism-*.json)."""
-    lines = ["| task | agent | env steps | training time | validation return | BPTT: steps to match it | "
-             "BPTT: time to match it | BPTT at its end (steps, time) |", "|---|---|---|---|---|---|---|---|"]
+    """The organism's baselines beside BPTT on the same validation set (assets/baselines/organism-*.json):
+    every agent's budget, its seeds' mean, spread and worst seed, and how soon BPTT matches the mean."""
+    lines = ["| task | agent | env steps x seeds | training time per seed | validation return: mean ± s.e. "
+             "over seeds | worst seed | BPTT: steps to match the mean | BPTT: time to match it | "
+             "BPTT at its end (steps, time) |", "|---|---|---|---|---|---|---|---|---|"]
+    seeds = set()
     for task, title in (("fixed", "fixed food, no memory"), ("poe", "POE, MGU")):
         bpath = ASSETS / "baselines" / f"bptt_{task}.json"
         b = json.loads(bpath.read_text()) if bpath.exists() else None
         for r in (r for r in _baselines("organism") if r["config"]["task"] == task):
-            f, c = r["final"], r["curve"]
-            se = f["details"][0]["stderr_over_episodes"] if f["stderr"] == 0 else f["stderr"]
-            row = (f"| {title} | {r['config']['algo'].upper()} | {c['env_steps'][-1]:,} | "
-                   f"{r['train_time_s'][0]:.0f} s | {f['mean']:.2f} ± {se:.2f} |")
+            f, cfg, times = r["final"], r["config"], r["train_time_s"]
+            seeds.add(cfg["seeds"])
+            se = f["details"][0]["stderr_over_episodes"] if len(f["per_seed"]) == 1 else f["stderr"]
+            span = f"{times[0]:.0f} s" if len(times) == 1 else f"{min(times):.0f}-{max(times):.0f} s"
+            row = (f"| {title} | {cfg['algo'].upper()} | {cfg['timesteps']:,} x {cfg['seeds']} | {span} | "
+                   f"{f['mean']:.2f} ± {se:.2f} | {min(f['per_seed']):.2f} |")
             if b is None:
                 lines.append(row + " — | — | — |")
                 continue
@@ -268,10 +273,11 @@ def baselines_organism_table() -> str:
                 reach = ("not reached" if steps is None else f"{steps:,}", "—" if secs is None else f"{secs:.1f} s")
             lines.append(row + f" {reach[0]} | {reach[1]} | {b['final']:.2f} "
                          f"({bc['env_steps'][-1]:,}, {bc['wall_s'][-1]:.0f} s) |")
-    lines += ["", "Mean return of the deterministic policy on the trainer's fixed validation set (10,000 episodes, "
-                  "seed 20231), ± its s.e. over episodes (1 seed per agent). BPTT: our trainer's tuned defaults, "
-                  "1 seed, validated every 10 updates (its time includes compiling). Same 2-core CPU, one thread; "
-                  "the thesis's budgets were far larger (`assets/baselines/`, docs/baselines.md)."]
+    spread = "± its s.e. over episodes (1 seed)" if seeds == {1} else "± the standard error over seeds"
+    lines += ["", f"Mean return of the deterministic policy on the trainer's fixed validation set (10,000 episodes, "
+                  f"seed 20231), {spread}; every agent has the same budget. BPTT: our trainer's tuned defaults, "
+                  "1 seed, validated every 10 updates (its time includes compiling). One torch thread on one core "
+                  "of the 2-core CPU; the thesis's budgets were far larger (`assets/baselines/`, docs/baselines.md)."]
     return "\n".join(lines)
 
 

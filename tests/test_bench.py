@@ -6,7 +6,7 @@ from mbptt_mjx import bench
 from mbptt_mjx.bodies.point_mass_mjx import MJXPointMassBody
 
 KEYS = {"system", "body", "batch", "steps", "device", "control_steps_per_s_forward", "control_steps_per_s_grad",
-        "grad_over_forward", "remat", "substeps", "physics_steps_per_s_forward", "physics_steps_per_s_grad"}
+        "grad_over_forward", "remat", "microbatch", "substeps", "physics_steps_per_s_forward", "physics_steps_per_s_grad"}
 
 
 def test_bench_rows_report_both_organism_bodies(monkeypatch):
@@ -33,7 +33,12 @@ def test_bicycle_row_has_the_same_schema_and_consistent_ratio():
     assert row["system"] == "bicycle" and row["body"] == "analytic" and row["batch"] == 2 and row["device"] == "cpu"
     assert row["steps"] == 10 and row["substeps"] is None and row["remat"] is False
     remat = bench.throughput("bicycle", "analytic", 2, steps=10, device="cpu", min_time=0.0, max_repeats=2, remat=True)
-    assert set(remat) == KEYS and remat["remat"] is True
+    assert set(remat) == KEYS and remat["remat"] is True and remat["microbatch"] is None
+    parts = bench.throughput("bicycle", "analytic", 2, steps=10, device="cpu", min_time=0.0, max_repeats=2,
+                             microbatch=1)
+    assert set(parts) == KEYS and parts["microbatch"] == 1 and parts["control_steps_per_s_grad"] > 0
+    with pytest.raises(ValueError, match="microbatch 3 must be a positive divisor of the batch 2"):
+        bench.throughput("bicycle", "analytic", 2, steps=10, microbatch=3)
     assert row["control_steps_per_s_forward"] > 0 and row["control_steps_per_s_grad"] > 0
     ratio = row["control_steps_per_s_forward"] / row["control_steps_per_s_grad"]
     assert abs(ratio - row["grad_over_forward"]) < 1e-9 * ratio

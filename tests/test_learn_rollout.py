@@ -258,3 +258,35 @@ def test_the_train_configs_remat_reaches_the_training_rollout(mgu):
                            devices=1)
         counts.append(_remat_count(jax.make_jaxpr(train.update)(train.init_one(jax.random.key(0)))))
     assert counts[0] == 0 and counts[1] > 0
+
+
+def test_microbatches_give_the_whole_batchs_update(mgu):
+    """TrainConfig(microbatch=k) sums the gradient over batch/k microbatches in a scan: the update
+    (parameters, optimiser moments, mean return, next key) of three microbatches is the whole batch's
+    to float64 rounding (catches a microbatch dropped, counted twice or scaled by its own size), the
+    traced update really holds the extra scan (none when k is the batch), and a k that does not divide
+    the batch is refused."""
+    from mbptt_mjx.learn.config import TrainConfig
+    from mbptt_mjx.learn.train import make_train
+
+    env = mgu[0]
+    flat = lambda t: np.asarray(jax.flatten_util.ravel_pytree(t)[0])  # noqa: E731
+    results, scans = {}, {}
+    for k in (None, 2, 6):
+        train = make_train(env, ActorConfig(hidden=(4,)), TrainConfig(batch_size=6, microbatch=k, lr=0.1),
+                           horizon=5, devices=1)
+        ts0 = train.init_one(jax.random.key(0))
+        scans[k] = str(jax.make_jaxpr(train.update)(ts0)).count("scan[")
+        if k != 6:  # (6: the whole batch, the unchunked program: its jaxpr says so)
+            ts, mean = jax.jit(train.update)(ts0)
+            results[k] = (flat(ts.params), flat(ts.opt_state), float(mean), np.asarray(ts.key))
+    assert np.abs(results[None][0] - flat(ts0.params)).max() > 1e-3  # the update moved the parameters
+    np.testing.assert_allclose(results[2][0], results[None][0], rtol=1e-10, atol=1e-12)
+    np.testing.assert_allclose(results[2][1], results[None][1], rtol=1e-10, atol=1e-12)
+    assert results[2][2] == pytest.approx(results[None][2], rel=1e-12)
+    np.testing.assert_array_equal(results[2][3], results[None][3])
+    assert scans[2] > scans[None] == scans[6]
+    with pytest.raises(ValueError, match="microbatch 4 must divide batch-size 6"):
+        TrainConfig(batch_size=6, microbatch=4)
+    with pytest.raises(ValueError, match="microbatch must be a positive number of trajectories.*got 0"):
+        TrainConfig(batch_size=6, microbatch=0)

@@ -111,6 +111,8 @@ def _kind(f: dataclasses.Field) -> tuple[Callable[[str], Any] | None, str]:
         return (nonneg_float if f.default == 0 else positive_float), ""
     if t in ("float|None", "Optional[float]"):
         return nonneg_float, " (0: off)"
+    if t in ("int|None", "Optional[int]"):  # off unless given
+        return positive_int, ""
     if t == "str":
         return None, ""
     raise TypeError(f"no command-line type for field {f.name!r} of type {f.type}")

@@ -28,6 +28,7 @@ class TrainConfig:
     val_episodes: int = 10_000  # size of the fixed validation set (drawn from val_seed)
     val_seed: int = 20231  # the same validation set for every run
     truncate: int | None = None  # truncated-BPTT window in steps (None: full BPTT)
+    microbatch: int | None = None  # accumulate the gradient over microbatches of this many trajectories (one scan over them), so that a large batch's intermediates stay in cache (CPU) or fit memory (GPU); the same gradient up to float rounding (None: the whole batch at once)
     remat: bool = False  # recompute each control step in the backward pass (jax.checkpoint): gradient memory of the States alone, not of every step's intermediates, for about one more forward pass
     sampling: str = dataclasses.field(default="iid", metadata={"choices": SAMPLINGS})  # training starts: i.i.d. draws, or "qmc": a randomly shifted scrambled Sobol point set
     # Divergence guard: after each chunk every seed is scored on a fixed *monitor* set
@@ -55,5 +56,11 @@ class TrainConfig:
             raise ValueError(f"unknown sampling {self.sampling!r}; choose one of {', '.join(SAMPLINGS)}")
         if self.rollback is not None and not (self.rollback > 0 and math.isfinite(self.rollback)):
             raise ValueError(f"rollback must be a positive drop of the monitor return (or None: off), got {self.rollback!r}")
+        if self.microbatch is not None:
+            if not isinstance(self.microbatch, (int, np.integer)) or self.microbatch <= 0:
+                raise ValueError(f"microbatch must be a positive number of trajectories (or None: off), "
+                                 f"got {self.microbatch!r}")
+            if self.batch_size % self.microbatch:
+                raise ValueError(f"microbatch {self.microbatch} must divide batch-size {self.batch_size}")
         if self.truncate is not None and self.truncate <= 0:
             raise ValueError(f"truncate must be a positive window, got {self.truncate!r}")

@@ -129,6 +129,26 @@ def qmc_points(dims: int, n: int) -> np.ndarray:
     return pts.astype(np.float32)
 
 
+def sum_over_microbatches(fn: Callable[[Any, State], Any], params: Any, states: State,
+                          microbatch: int | None) -> Any:
+    """`fn(params, part)` summed over the batch `states` split into parts of `microbatch` trajectories,
+    in one scan (the first part starts the sum), or `fn(params, states)` itself when `microbatch` is
+    None or the whole batch. With `fn` a gradient of a sum over the batch (divided by the whole batch's
+    size), this is the batch's gradient with only one part's intermediates alive at a time."""
+    n_total = jax.tree_util.tree_leaves(states)[0].shape[0]
+    if microbatch is None or microbatch == n_total:
+        return fn(params, states)
+    if n_total % microbatch:
+        raise ValueError(f"microbatch {microbatch} must divide the batch of {n_total} trajectories")
+    parts = jax.tree_util.tree_map(lambda x: x.reshape((n_total // microbatch, microbatch) + x.shape[1:]), states)
+    first = fn(params, jax.tree_util.tree_map(lambda x: x[0], parts))
+
+    def add(acc, part):
+        return jax.tree_util.tree_map(jnp.add, acc, fn(params, part)), None
+
+    return jax.lax.scan(add, first, jax.tree_util.tree_map(lambda x: x[1:], parts))[0]
+
+
 def make_train(env: Env, actor: ActorConfig, cfg: TrainConfig, horizon: int | None = None,
                devices: int | None = None) -> Train:
     """The pure BPTT functions for `env`, `actor` and `cfg` (see :class:`Train`)."""
@@ -191,14 +211,17 @@ def make_train(env: Env, actor: ActorConfig, cfg: TrainConfig, horizon: int | No
 
         return jax.vmap(one)(states)
 
-    def loss(params: Any, key: jax.Array) -> tuple[jax.Array, jax.Array]:
-        ret, _ = returns(params, train_states(key))
-        mean = jnp.mean(ret)
+    def loss(params: Any, states: State) -> tuple[jax.Array, jax.Array]:
+        """Minus the batch's mean return; for a microbatch its share of it (its sum over the batch's size)."""
+        ret, _ = returns(params, states)
+        mean = jnp.mean(ret) if ret.shape[0] == cfg.batch_size else jnp.sum(ret) / cfg.batch_size
         return -mean, mean
+
+    grad = jax.grad(loss, has_aux=True)
 
     def update(ts: TrainState) -> tuple[TrainState, jax.Array]:
         key, k_batch = jax.random.split(jax.random.wrap_key_data(ts.key))
-        grads, mean_return = jax.grad(loss, has_aux=True)(ts.params, k_batch)
+        grads, mean_return = sum_over_microbatches(grad, ts.params, train_states(k_batch), cfg.microbatch)
         updates, opt_state = optimizer.update(grads, ts.opt_state, ts.params)
         params = optax.apply_updates(ts.params, updates)
         return TrainState(params, opt_state, jax.random.key_data(key)), mean_return
