@@ -94,7 +94,8 @@ def time_to_target_table() -> str:
         runs += [(r, rel) for r in _load(rel)["time_to_target"]]
     for m in _load("bench/ttt_mjx_gpu.json")["machines"].values():
         runs += [(r, "bench/ttt_mjx_gpu.json") for r in m["runs"]]
-    runs += [(r, "bench/ttt_h200.json") for r in _load("bench/ttt_h200.json")["time_to_target"]]
+    for rel in ("bench/ttt_h200.json", "bench/ttt_h100.json"):
+        runs += [(r, rel) for r in _load(rel)["time_to_target"]]
     for r, rel in runs:
         o = r.get("overrides") or {}
         settings = "training defaults" if not o else ", ".join(f"{k}={v}" for k, v in o.items())
