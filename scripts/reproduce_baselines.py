@@ -57,8 +57,8 @@ BPTT_ITERATIONS = {"fixed": 300, "poe": 1500}  # enough to pass every baseline's
 BPTT_EVAL_EVERY = 10  # iterations between validations (fixed: 30,000 environment steps; poe: 90,000)
 
 
-def result_path(cfg: BaselineConfig, folder: Path = OUT) -> Path:
-    return folder / f"{cfg.label()}.json"
+def result_path(cfg: BaselineConfig, folder: Path | None = None) -> Path:
+    return (folder or OUT) / f"{cfg.label()}.json"
 
 
 def is_done(cfg: BaselineConfig, path: Path) -> bool:
@@ -69,7 +69,7 @@ def is_done(cfg: BaselineConfig, path: Path) -> bool:
     return (done["timesteps"], done["seeds"]) == (cfg.timesteps, cfg.seeds)
 
 
-def run_baselines(only: str | None, dry: bool, runs: list[BaselineConfig] = RUNS, folder: Path = OUT,
+def run_baselines(only: str | None, dry: bool, runs: list[BaselineConfig] = RUNS, folder: Path | None = None,
                   algos: list[str] | None = None) -> None:
     from mbptt_mjx.baselines.sb3 import run_baseline
     from mbptt_mjx.checkpoint import atomic_write_json

@@ -264,7 +264,7 @@ def test_the_sweep_scripts_fresh_scores_are_the_final_parameters_on_a_drawn_set(
     assert e.value.code == 2 and "argument --fresh: expected an integer >= 0, got -3" in capsys.readouterr().err
 
 
-def test_the_baselines_script_gives_every_agent_of_an_env_one_budget_and_filters_agents(tmp_path, capsys):
+def test_the_baselines_script_gives_every_agent_of_an_env_one_budget_and_filters_agents(tmp_path, capsys, monkeypatch):
     """scripts/reproduce_baselines.py: every run of one env has the same budget (environment steps
     and seeds: issue 15's rule); --algos runs only the agents it names and refuses an unknown one
     naming it; a result file of another budget (more seeds) is not taken as done."""
@@ -277,6 +277,7 @@ def test_the_baselines_script_gives_every_agent_of_an_env_one_budget_and_filters
     for env in ("maze", "organism"):
         budgets = {(c.timesteps, c.seeds) for c in script.RUNS if c.env == env}
         assert len(budgets) == 1, (env, budgets)
+    monkeypatch.setattr(script, "OUT", tmp_path / "results")  # none done yet: the dry run lists them all
     assert script.main(["--only", "organism", "--algos", "sac,ppo", "--dry-run"]) == 0
     lines = capsys.readouterr().out.splitlines()
     assert sorted(lines) == sorted(f"would run organism-{t}-analytic-{m}-{a} (90,000 steps x 3 seeds)"
