@@ -99,6 +99,13 @@ def main(argv: list[str] | None = None) -> int:
                         "cache, once per comma-separated mode: 'cold' (an empty folder), 'warm' (the folder the "
                         "cold run filled), 'off' (no cache); e.g. 'off,cold,warm' (default: in this process, "
                         "no cache)")
+    p.add_argument("--compile-cache", metavar="DIR",
+                   help="keep this process's compiled programs in DIR (JAX's persistent compilation cache), so "
+                        "that a later bench run of the same rows loads them instead of compiling them (the "
+                        "MJX bicycle's gradient compiles for minutes on a GPU); throughput rows time compiled "
+                        "programs only, so the cache changes their start-up, not their numbers; the "
+                        "in-process time-to-target rows include compiling, so with a filled DIR they are "
+                        "warm-cache rows (the result's 'compile_cache' names DIR) (default: no cache)")
     p.add_argument("--breakdown-iterations", type=int, default=1500, help="breakdown: iterations of the run")
     p.add_argument("--maze-trials", type=int, default=10)
     p.add_argument("--maze-episodes", type=int, default=100_000)
@@ -128,6 +135,10 @@ def main(argv: list[str] | None = None) -> int:
         import jax
 
         result.update(jax=jax.__version__, device=bench.device_name())
+        if args.compile_cache:
+            from mbptt_mjx import compile_cache
+
+            result["compile_cache"] = str(compile_cache.enable(args.compile_cache))
     if "organism" in only:
         result["organism"] = bench.bench_rows("organism", args.bodies.split(","), args.batches,
                                               remat=args.organism_remat, microbatch=args.organism_microbatch)

@@ -65,24 +65,33 @@ def organism_table(rel: str) -> str:
 
 # first file first: bench_gpu_h100.json also holds MJX rows of the earlier body (velocity servo, 2 substeps)
 THROUGHPUT_FILES = ["bench/bench_cpu.json", "bench/bench_bicycle_mjx_cpu.json", "bench/bench_gpu_h100_mjx.json", "bench/bench_gpu_h100.json",
+                    "bench/bicycle_mjx_h200/remat.json", "bench/bicycle_mjx_h200/plain.json",
                     "bench/bench_bicycle_mjx_h200.json"]
 
 
 def throughput_table() -> str:
-    lines = ["| system | body | batch | steps | machine | control steps/s forward | control steps/s with grad "
-             "| grad / forward | `mjx.step` calls/s with grad | file |", "|---|---|---|---|---|---|---|---|---|---|"]
+    lines = ["| system | body | batch | steps | machine | gradient | control steps/s forward | control steps/s with grad "
+             "| grad / forward | `mjx.step` calls/s with grad | file |", "|---|---|---|---|---|---|---|---|---|---|---|"]
     seen = set()
     for rel in THROUGHPUT_FILES:
         d = _load(rel)
         for r in d.get("organism", []) + d.get("bicycle", []):
-            key = (r["system"], r["body"], r["batch"], machine(r["device"]))
+            if "skipped" in r:  # a row that did not fit the device's memory
+                continue
+            key = (r["system"], r["body"], r["batch"], machine(r["device"]), bool(r.get("remat")))
             if key in seen:  # the first file that has a row wins (the newer, dedicated run)
                 continue
             seen.add(key)
             phys = r["physics_steps_per_s_grad"]
+            grad = "remat" if r.get("remat") else "stored"
+            if r.get("microbatch"):
+                grad += f", parts of {r['microbatch']:,}"
             lines.append(f"| {r['system']} | {r['body']} | {r['batch']:,} | {r['steps']:,} | {machine(r['device'])} | "
-                         f"{r['control_steps_per_s_forward']:.2e} | {r['control_steps_per_s_grad']:.2e} | "
+                         f"{grad} | {r['control_steps_per_s_forward']:.2e} | {r['control_steps_per_s_grad']:.2e} | "
                          f"{r['grad_over_forward']:.2f} | {'' if phys is None else f'{phys:.2e}'} | `{rel}` |")
+    lines += ["", "gradient: \"stored\" keeps every control step's intermediate values for the backward pass; "
+                  "\"remat\" (`--bicycle-remat`, `--organism-remat`) recomputes each control step in the backward "
+                  "pass instead, so that large MJX batches fit."]
     return "\n".join(lines)
 
 

@@ -113,3 +113,29 @@ def test_breakdown_parts_add_up_to_the_run(monkeypatch):
     # the first chunk and the first evaluations include their compiles; later ones do not
     assert row["first_chunk_s"] > 5 * row["per_chunk_train_s"]
     assert row["first_evaluations_s"] > 5 * row["per_chunk_evaluations_s"]
+
+
+def test_the_bench_scripts_compile_cache_keeps_the_rows_programs_and_is_named(tmp_path):
+    """`scripts/bench.py --compile-cache DIR` fills DIR with the rows' compiled programs (so that a
+    second run loads them: the MJX bicycle's gradient compiles for minutes on a GPU) and names DIR in
+    its JSON; a run without the option leaves the cache off."""
+    import importlib.util
+    import json
+    from pathlib import Path
+
+    from mbptt_mjx import compile_cache
+
+    spec = importlib.util.spec_from_file_location("bench_script", Path(__file__).resolve().parents[1] / "scripts" / "bench.py")
+    script = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(script)
+    folder, out = tmp_path / "cache", tmp_path / "rows.json"
+    args = ["--only", "bicycle", "--bicycle-bodies", "analytic", "--bicycle-batches", "2", "--bicycle-steps", "3"]
+    try:
+        assert script.main(args + ["--compile-cache", str(folder), "--out", str(out)]) == 0
+    finally:
+        compile_cache.enable(None)  # the rest of the session compiles without a cache, as before
+    result = json.loads(out.read_text())
+    assert result["compile_cache"] == str(folder.resolve()) and result["bicycle"][0]["body"] == "analytic"
+    assert len(list(folder.iterdir())) >= 2, "the forward and gradient programs were not kept"
+    assert script.main(args + ["--out", str(out)]) == 0
+    assert "compile_cache" not in json.loads(out.read_text())
