@@ -70,6 +70,14 @@ def parse(argv: list[str] | None = None) -> argparse.Namespace:
 LABELS = {"bptt": "BPTT (ours)", "apg": "Brax APG", "ppo": "Brax PPO"}
 
 
+def on_log_axis(xs, ys) -> tuple[list, list]:
+    """The points of a curve a log x axis can show: a log axis has no place for x = 0 (the untrained
+    actor's validation at 0 steps), and matplotlib would clip it to a tiny x and draw a false plateau
+    from the axis's edge to the first real point."""
+    kept = [(x, y) for x, y in zip(xs, ys) if x > 0]
+    return [x for x, _ in kept], [y for _, y in kept]
+
+
 def plot(result: dict, path: Path) -> None:
     """Every learner's validation curve against environment steps and against wall-clock time
     (compile included, validation excluded), with the targets and the standing-still return."""
@@ -77,17 +85,22 @@ def plot(result: dict, path: Path) -> None:
 
     matplotlib.use("Agg")
     import matplotlib.pyplot as plt
+    import matplotlib.ticker
 
     fig, axes = plt.subplots(1, 2, figsize=(11, 4))
     for ax, key, xlabel in ((axes[0], "env_steps", "environment steps"),
                             (axes[1], "train_s", "wall-clock time from the learner's start (s)")):
         for name, r in result["learners"].items():
             c = r["curve"]
-            ax.plot(c[key], c["value"], lw=2 if name == "bptt" else 1.2, label=LABELS.get(name, name))
+            ax.plot(*on_log_axis(c[key], c["value"]), lw=2 if name == "bptt" else 1.2, label=LABELS.get(name, name))
         for t in result["targets"]:
             ax.axhline(t, color="grey", ls=":", lw=0.8)
         ax.axhline(10.73, color="grey", ls="--", lw=0.8, label="standing still 10.73")
         ax.set_xscale("log")
+        ax.xaxis.set_minor_formatter(matplotlib.ticker.NullFormatter())  # no crowded minor labels
+        if key == "train_s":  # seconds as plain numbers at 1, 3, 10, 30, ...
+            ax.xaxis.set_major_locator(matplotlib.ticker.LogLocator(subs=(1.0, 3.0)))
+            ax.xaxis.set_major_formatter(matplotlib.ticker.FormatStrFormatter("%g"))
         ax.set_xlabel(xlabel)
         ax.set_ylabel(f"validation return ({result['metric']['val_episodes']:,} fixed episodes)")
         ax.grid(alpha=0.3)

@@ -95,3 +95,11 @@ def test_the_script_exits_2_on_bad_settings_and_without_brax(monkeypatch, capsys
     monkeypatch.setitem(sys.modules, "brax", None)  # as if Brax were not installed
     assert script.main(["--budget-s", "1"]) == 2
     assert "Brax is not installed; see docs/baselines.md" in capsys.readouterr().err
+
+
+def test_the_plot_leaves_out_the_points_a_log_axis_cannot_show():
+    """Brax's curves start with the untrained actor at 0 environment steps: on the log axis
+    matplotlib clipped it to a tiny x and drew a false plateau up to the first real point."""
+    script = _script()
+    assert script.on_log_axis([0, 1_800_000, 3_600_000], [8.7, 16.0, 17.5]) == ([1_800_000, 3_600_000], [16.0, 17.5])
+    assert script.on_log_axis([2.5, 13.3], [8.7, 16.0]) == ([2.5, 13.3], [8.7, 16.0])
