@@ -89,11 +89,11 @@ def throughput(system: str, body: str, batch: int, *, steps: int | None = None, 
     import jax.numpy as jnp
 
     from mbptt_mjx.learn.rollout import episode_return, rollout
+    from mbptt_mjx.learn.config import check_microbatch
     from mbptt_mjx.learn.train import sum_over_microbatches
     from mbptt_mjx.policy import apply_actor, init_actor
 
-    if microbatch is not None and (microbatch <= 0 or batch % microbatch):
-        raise ValueError(f"microbatch {microbatch} must be a positive divisor of the batch {batch}")
+    check_microbatch(microbatch, batch)  # before building the env and compiling
     env, actor, horizon = _experiment(system, body, steps)
     if system == "bicycle":
         from mbptt_mjx.experiments.bicycle import check_rides

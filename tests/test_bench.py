@@ -37,7 +37,7 @@ def test_bicycle_row_has_the_same_schema_and_consistent_ratio():
     parts = bench.throughput("bicycle", "analytic", 2, steps=10, device="cpu", min_time=0.0, max_repeats=2,
                              microbatch=1)
     assert set(parts) == KEYS and parts["microbatch"] == 1 and parts["control_steps_per_s_grad"] > 0
-    with pytest.raises(ValueError, match="microbatch 3 must be a positive divisor of the batch 2"):
+    with pytest.raises(ValueError, match="microbatch 3 must divide the batch of 2 trajectories"):
         bench.throughput("bicycle", "analytic", 2, steps=10, microbatch=3)
     assert row["control_steps_per_s_forward"] > 0 and row["control_steps_per_s_grad"] > 0
     ratio = row["control_steps_per_s_forward"] / row["control_steps_per_s_grad"]

@@ -267,7 +267,7 @@ def test_microbatches_give_the_whole_batchs_update(mgu):
     traced update really holds the extra scan (none when k is the batch), and a k that does not divide
     the batch is refused."""
     from mbptt_mjx.learn.config import TrainConfig
-    from mbptt_mjx.learn.train import make_train
+    from mbptt_mjx.learn.train import make_train, sum_over_microbatches
 
     env = mgu[0]
     flat = lambda t: np.asarray(jax.flatten_util.ravel_pytree(t)[0])  # noqa: E731
@@ -290,3 +290,7 @@ def test_microbatches_give_the_whole_batchs_update(mgu):
         TrainConfig(batch_size=6, microbatch=4)
     with pytest.raises(ValueError, match="microbatch must be a positive number of trajectories.*got 0"):
         TrainConfig(batch_size=6, microbatch=0)
+    for bad, match in ((0, "positive number of trajectories.*got 0"), (True, "positive number.*got True"),
+                       (4, "microbatch 4 must divide the batch of 6 trajectories")):  # the shared mechanism too
+        with pytest.raises(ValueError, match=match):
+            sum_over_microbatches(lambda p, s: s.sum(), None, np.zeros((6, 2)), bad)

@@ -12,6 +12,20 @@ OPTIMIZER_NAMES = ("adam", "adamw", "sgd")  # optax.adam, optax.adamw, optax.sgd
 SCHEDULES = ("constant", "cosine")
 
 
+def check_microbatch(microbatch, batch: int, what: str | None = None) -> int | None:
+    """`microbatch` (trajectories per part of a summed gradient) if it is None or a positive divisor
+    of `batch`, else a ValueError naming it and `what` it must divide (default: "the batch of
+    `batch` trajectories"). The one rule of TrainConfig, the benchmarks and
+    `learn.train.sum_over_microbatches`."""
+    if microbatch is None:
+        return None
+    if isinstance(microbatch, bool) or not isinstance(microbatch, (int, np.integer)) or microbatch <= 0:
+        raise ValueError(f"microbatch must be a positive number of trajectories (or None: off), got {microbatch!r}")
+    if batch % microbatch:
+        raise ValueError(f"microbatch {microbatch} must divide {what or f'the batch of {batch} trajectories'}")
+    return int(microbatch)
+
+
 @dataclasses.dataclass(frozen=True)
 class TrainConfig:
     """BPTT settings (each field's comment is its `--help` text)."""
@@ -56,11 +70,6 @@ class TrainConfig:
             raise ValueError(f"unknown sampling {self.sampling!r}; choose one of {', '.join(SAMPLINGS)}")
         if self.rollback is not None and not (self.rollback > 0 and math.isfinite(self.rollback)):
             raise ValueError(f"rollback must be a positive drop of the monitor return (or None: off), got {self.rollback!r}")
-        if self.microbatch is not None:
-            if not isinstance(self.microbatch, (int, np.integer)) or self.microbatch <= 0:
-                raise ValueError(f"microbatch must be a positive number of trajectories (or None: off), "
-                                 f"got {self.microbatch!r}")
-            if self.batch_size % self.microbatch:
-                raise ValueError(f"microbatch {self.microbatch} must divide batch-size {self.batch_size}")
+        check_microbatch(self.microbatch, self.batch_size, f"batch-size {self.batch_size}")
         if self.truncate is not None and self.truncate <= 0:
             raise ValueError(f"truncate must be a positive window, got {self.truncate!r}")

@@ -23,7 +23,7 @@ import numpy as np
 import optax
 
 from mbptt_mjx.env import Env, State
-from mbptt_mjx.learn.config import OPTIMIZER_NAMES, TrainConfig
+from mbptt_mjx.learn.config import OPTIMIZER_NAMES, TrainConfig, check_microbatch
 from mbptt_mjx.learn.rollout import Policy, episode_return, rollout, survival
 from mbptt_mjx.policy import ActorConfig, apply_actor, init_actor
 
@@ -136,10 +136,8 @@ def sum_over_microbatches(fn: Callable[[Any, State], Any], params: Any, states: 
     None or the whole batch. With `fn` a gradient of a sum over the batch (divided by the whole batch's
     size), this is the batch's gradient with only one part's intermediates alive at a time."""
     n_total = jax.tree_util.tree_leaves(states)[0].shape[0]
-    if microbatch is None or microbatch == n_total:
+    if check_microbatch(microbatch, n_total) in (None, n_total):
         return fn(params, states)
-    if n_total % microbatch:
-        raise ValueError(f"microbatch {microbatch} must divide the batch of {n_total} trajectories")
     parts = jax.tree_util.tree_map(lambda x: x.reshape((n_total // microbatch, microbatch) + x.shape[1:]), states)
     first = fn(params, jax.tree_util.tree_map(lambda x: x[0], parts))
 
