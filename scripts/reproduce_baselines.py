@@ -162,11 +162,12 @@ def plot(task: str) -> None:
         ax.set_xlabel(xlabel)
         ax.set_ylabel("validation return (10,000 fixed episodes)")
         ax.grid(alpha=0.3)
-    axes[0].legend()
     title = "fixed food, no memory (fig. 4.3)" if task == "fixed" else "POE, MGU memory (fig. 5.4)"
     fig.suptitle(f"{title}: model-free baselines (SB3) vs BPTT, 2-core CPU, one thread")
     fig.tight_layout()
-    fig.savefig(OUT / f"organism_{task}.png", dpi=90)
+    # beside the plots, not over the baselines' curves
+    fig.legend(*axes[0].get_legend_handles_labels(), loc="center left", bbox_to_anchor=(1.0, 0.5), fontsize=9)
+    fig.savefig(OUT / f"organism_{task}.png", dpi=90, bbox_inches="tight")
     plt.close(fig)
 
 
