@@ -65,8 +65,7 @@ def organism_table(rel: str) -> str:
 
 # first file first: bench_gpu_h100.json also holds MJX rows of the earlier body (velocity servo, 2 substeps)
 THROUGHPUT_FILES = ["bench/bench_cpu.json", "bench/bench_bicycle_mjx_cpu.json", "bench/bench_gpu_h100_mjx.json", "bench/bench_gpu_h100.json",
-                    "bench/bicycle_mjx_h200/remat.json", "bench/bicycle_mjx_h200/plain.json",
-                    "bench/bench_bicycle_mjx_h200.json"]
+                    "bench/bicycle_mjx_h200/remat.json", "bench/bicycle_mjx_h200/plain.json"]
 
 
 def throughput_table() -> str:
