@@ -314,6 +314,37 @@ def baselines_long_table() -> str:
     return "\n".join(lines)
 
 
+def baselines_lr_table() -> str:
+    """The learning-rate sweep (scripts/reproduce_baselines.py --lr-sweep, assets/baselines/lr/lr_<rate>/):
+    each agent's seed 0 on POE at each rate, beside seed 0 of its main run (the thesis's 1e-3)."""
+    runs: dict[str, dict[float, dict]] = {}
+    for path in sorted((ASSETS / "baselines" / "lr").glob("lr_*/organism-*.json")):
+        r = json.loads(path.read_text())
+        runs.setdefault(r["config"]["algo"], {})[r["config"]["lr"]] = r
+    rates = sorted({lr for by_rate in runs.values() for lr in by_rate} | {1e-3})
+    lines = ["| agent | " + " | ".join(f"lr {lr:g}{' (the main run)' if lr == 1e-3 else ''}: final (best)"
+                                       for lr in rates) + " |", "|---|" + "---|" * len(rates)]
+    for algo in ("sac", "td3", "ddpg", "ppo", "a2c"):
+        main = next(r for r in _baselines("organism") if r["config"]["task"] == "poe" and r["config"]["algo"] == algo)
+        cells = []
+        for lr in rates:
+            if lr == 1e-3:  # seed 0 of the main run: the same seed and settings but for the rate
+                final, curve = main["final"]["per_seed"][0], main["curve"]["per_seed"][0]
+            elif lr in runs.get(algo, {}):
+                r = runs[algo][lr]
+                final, curve = r["final"]["per_seed"][0], r["curve"]["per_seed"][0]
+            else:
+                cells.append("not run")
+                continue
+            cells.append(f"{final:.2f} ({max(curve[1:]):.2f})")
+        lines.append(f"| {algo.upper()} | " + " | ".join(cells) + " |")
+    lines += ["", "POE with MGU memory, 90,000 environment steps, seed 0, every other setting the main table's; "
+                  "final: the validation return at the end; best: the highest validation during training "
+                  "(every 9,000 steps, the untrained policy left out). Standing still scores 10.73 "
+                  "(`assets/baselines/lr/`, docs/baselines.md)."]
+    return "\n".join(lines)
+
+
 BRAX_LEARNERS = {"bptt": "BPTT (ours)", "apg": "Brax APG", "ppo": "Brax PPO"}
 
 
@@ -360,6 +391,7 @@ TABLES = {
     "baselines_maze": baselines_maze_table,
     "baselines_organism": baselines_organism_table,
     "baselines_long": baselines_long_table,
+    "baselines_lr": baselines_lr_table,
     "baselines_brax": brax_compare_table,
 }
 BLOCK = re.compile(r"(<!-- generated: (\w+) -->\n)(.*?)(<!-- end: \2 -->)", re.S)

@@ -53,11 +53,21 @@ RUNS = (
 LONG = OUT / "long"
 LONG_RUNS = [BaselineConfig(env="organism", algo="ppo", task="poe", memory="mgu", seeds=3, timesteps=1_000_000,
                             eval_every=50_000)]
+# A little learning-rate tuning (the thesis tuned its baselines' rates a little): POE with MGU, where every
+# agent ends below standing still at the thesis's 1e-3, at a third and three times that rate, seed 0 (the
+# first seed of the main runs, so that each row differs from it in the rate alone); `--lr-sweep` runs them
+# into assets/baselines/lr/lr_<rate>/.
+LR = OUT / "lr"
+LR_RATES = (3e-4, 3e-3)
+LR_RUNS = [BaselineConfig(env="organism", algo=a, task="poe", memory="mgu", seeds=1, timesteps=ORGANISM_STEPS,
+                          eval_every=9_000, lr=lr) for lr in LR_RATES for a in ("ppo", "a2c", "ddpg", "td3", "sac")]
 BPTT_ITERATIONS = {"fixed": 300, "poe": 1500}  # enough to pass every baseline's final score
 BPTT_EVAL_EVERY = 10  # iterations between validations (fixed: 30,000 environment steps; poe: 90,000)
 
 
 def result_path(cfg: BaselineConfig, folder: Path | None = None) -> Path:
+    if folder == LR:
+        folder = LR / f"lr_{cfg.lr:g}"
     return (folder or OUT) / f"{cfg.label()}.json"
 
 
@@ -66,7 +76,7 @@ def is_done(cfg: BaselineConfig, path: Path) -> bool:
     if not path.exists():
         return False
     done = json.loads(path.read_text())["config"]
-    return (done["timesteps"], done["seeds"]) == (cfg.timesteps, cfg.seeds)
+    return (done["timesteps"], done["seeds"], done.get("lr")) == (cfg.timesteps, cfg.seeds, cfg.lr)
 
 
 def run_baselines(only: str | None, dry: bool, runs: list[BaselineConfig] = RUNS, folder: Path | None = None,
@@ -82,9 +92,11 @@ def run_baselines(only: str | None, dry: bool, runs: list[BaselineConfig] = RUNS
             print(f"skip {path.name} (done)", file=sys.stderr)
             continue
         if dry:
-            print(f"would run {cfg.label()} ({cfg.timesteps:,} steps x {cfg.seeds} seeds)")
+            print(f"would run {cfg.label()} ({cfg.timesteps:,} steps x {cfg.seeds} seeds"
+                  + ("" if cfg.lr is None else f", lr {cfg.lr:g}") + ")")
             continue
         t0 = time.time()
+        path.parent.mkdir(parents=True, exist_ok=True)
         r = run_baseline(cfg)
         r["elapsed_s"] = time.time() - t0
         atomic_write_json(path, r)
@@ -179,6 +191,10 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--long", action="store_true",
                    help="also the long-budget runs (LONG_RUNS: 1M steps x 3 seeds, hours on this CPU), into "
                         "assets/baselines/long/")
+    p.add_argument("--lr-sweep", action="store_true",
+                   help="also the learning-rate sweep (LR_RUNS: POE with MGU at rates "
+                        f"{', '.join(f'{r:g}' for r in LR_RATES)}, 90,000 steps x seed 0, about 40 min on one core "
+                        "here), into assets/baselines/lr/lr_<rate>/")
     p.add_argument("--algos", type=list_type(str, "agent"), default=None,
                    help=f"run only these agents, comma-separated (from {', '.join(ALGOS)}; e.g. one list per "
                         "core, the BPTT runs and plots come from the process without --algos)")
@@ -192,6 +208,8 @@ def main(argv: list[str] | None = None) -> int:
         if args.long:
             LONG.mkdir(exist_ok=True)
             run_baselines(args.only, args.dry_run, LONG_RUNS, LONG, algos=args.algos)
+        if args.lr_sweep:
+            run_baselines(args.only, args.dry_run, LR_RUNS, LR, algos=args.algos)
     if args.dry_run or args.only == "maze" or args.algos:
         return 0
     from mbptt_mjx.checkpoint import atomic_write_json

@@ -267,7 +267,8 @@ def test_the_sweep_scripts_fresh_scores_are_the_final_parameters_on_a_drawn_set(
 def test_the_baselines_script_gives_every_agent_of_an_env_one_budget_and_filters_agents(tmp_path, capsys, monkeypatch):
     """scripts/reproduce_baselines.py: every run of one env has the same budget (environment steps
     and seeds: issue 15's rule); --algos runs only the agents it names and refuses an unknown one
-    naming it; a result file of another budget (more seeds) is not taken as done."""
+    naming it; a result file of another budget (more seeds) is not taken as done; the learning-rate
+    sweep differs from the main runs in the rate alone."""
     import importlib.util
 
     root = Path(__file__).resolve().parents[1]
@@ -291,3 +292,17 @@ def test_the_baselines_script_gives_every_agent_of_an_env_one_budget_and_filters
     assert not script.is_done(cfg, path)
     path.write_text(json.dumps({"config": {"timesteps": cfg.timesteps, "seeds": cfg.seeds}}))
     assert script.is_done(cfg, path)
+    # the learning-rate sweep: each run is a POE run of the main table but for its rate (and seed 0 alone),
+    # in a folder of its rate, and a result of another rate is not taken as done
+    import dataclasses
+
+    main_poe = {c.algo: c for c in script.RUNS if c.env == "organism" and c.task == "poe"}
+    assert {c.lr for c in script.LR_RUNS} == set(script.LR_RATES) and None not in script.LR_RATES
+    for c in script.LR_RUNS:
+        assert dataclasses.replace(c, lr=None, seeds=main_poe[c.algo].seeds) == main_poe[c.algo]
+        assert script.result_path(c, script.LR).parent.name == f"lr_{c.lr:g}"
+    lr_cfg = script.LR_RUNS[0]
+    path.write_text(json.dumps({"config": {"timesteps": lr_cfg.timesteps, "seeds": 1, "lr": 1e-3}}))
+    assert not script.is_done(lr_cfg, path)
+    path.write_text(json.dumps({"config": {"timesteps": lr_cfg.timesteps, "seeds": 1, "lr": lr_cfg.lr}}))
+    assert script.is_done(lr_cfg, path)
