@@ -88,8 +88,8 @@ def throughput(system: str, body: str, batch: int, *, steps: int | None = None, 
     import jax
     import jax.numpy as jnp
 
-    from mbptt_mjx.learn.rollout import episode_return, rollout
     from mbptt_mjx.learn.config import check_microbatch
+    from mbptt_mjx.learn.rollout import episode_return, rollout
     from mbptt_mjx.learn.train import sum_over_microbatches
     from mbptt_mjx.policy import apply_actor, init_actor
 
