@@ -49,10 +49,10 @@ RUNS = (
        for t in ("fixed", "poe") for a in ("sac", "td3", "ddpg", "ppo", "a2c")]
 )
 # Long budgets, the issue's suggested 1M environment steps x 3 seeds, for the agents this CPU can afford
-# (PPO: about 35 min per seed on one shared core); `--long` runs them into assets/baselines/long/.
+# (PPO: 25-29 min per seed on one shared core, A2C 20-21 min); `--long` runs them into assets/baselines/long/.
 LONG = OUT / "long"
-LONG_RUNS = [BaselineConfig(env="organism", algo="ppo", task="poe", memory="mgu", seeds=3, timesteps=1_000_000,
-                            eval_every=50_000)]
+LONG_RUNS = [BaselineConfig(env="organism", algo=a, task="poe", memory="mgu", seeds=3, timesteps=1_000_000,
+                            eval_every=50_000) for a in ("ppo", "a2c")]  # A2C: about 21 min per seed
 # A little learning-rate tuning (the thesis tuned its baselines' rates a little): POE with MGU, where every
 # agent ends below standing still at the thesis's 1e-3, at a third and three times that rate, seed 0 (the
 # first seed of the main runs, so that each row differs from it in the rate alone); `--lr-sweep` runs them
