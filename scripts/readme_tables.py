@@ -65,24 +65,32 @@ def organism_table(rel: str) -> str:
 
 # first file first: bench_gpu_h100.json also holds MJX rows of the earlier body (velocity servo, 2 substeps)
 THROUGHPUT_FILES = ["bench/bench_cpu.json", "bench/bench_bicycle_mjx_cpu.json", "bench/bench_gpu_h100_mjx.json", "bench/bench_gpu_h100.json",
-                    "bench/bench_bicycle_mjx_h200.json"]
+                    "bench/bicycle_mjx_h200/remat.json", "bench/bicycle_mjx_h200/plain.json"]
 
 
 def throughput_table() -> str:
-    lines = ["| system | body | batch | steps | machine | control steps/s forward | control steps/s with grad "
-             "| grad / forward | `mjx.step` calls/s with grad | file |", "|---|---|---|---|---|---|---|---|---|---|"]
+    lines = ["| system | body | batch | steps | machine | gradient | control steps/s forward | control steps/s with grad "
+             "| grad / forward | `mjx.step` calls/s with grad | file |", "|---|---|---|---|---|---|---|---|---|---|---|"]
     seen = set()
     for rel in THROUGHPUT_FILES:
         d = _load(rel)
         for r in d.get("organism", []) + d.get("bicycle", []):
-            key = (r["system"], r["body"], r["batch"], machine(r["device"]))
+            if "skipped" in r:  # a row that did not fit the device's memory
+                continue
+            key = (r["system"], r["body"], r["batch"], machine(r["device"]), bool(r.get("remat")))
             if key in seen:  # the first file that has a row wins (the newer, dedicated run)
                 continue
             seen.add(key)
             phys = r["physics_steps_per_s_grad"]
+            grad = "remat" if r.get("remat") else "stored"
+            if r.get("microbatch"):
+                grad += f", parts of {r['microbatch']:,}"
             lines.append(f"| {r['system']} | {r['body']} | {r['batch']:,} | {r['steps']:,} | {machine(r['device'])} | "
-                         f"{r['control_steps_per_s_forward']:.2e} | {r['control_steps_per_s_grad']:.2e} | "
+                         f"{grad} | {r['control_steps_per_s_forward']:.2e} | {r['control_steps_per_s_grad']:.2e} | "
                          f"{r['grad_over_forward']:.2f} | {'' if phys is None else f'{phys:.2e}'} | `{rel}` |")
+    lines += ["", "gradient: \"stored\" keeps every control step's intermediate values for the backward pass; "
+                  "\"remat\" (`--bicycle-remat`, `--organism-remat`) recomputes each control step in the backward "
+                  "pass instead, so that large MJX batches fit."]
     return "\n".join(lines)
 
 
@@ -306,6 +314,37 @@ def baselines_long_table() -> str:
     return "\n".join(lines)
 
 
+def baselines_lr_table() -> str:
+    """The learning-rate sweep (scripts/reproduce_baselines.py --lr-sweep, assets/baselines/lr/lr_<rate>/):
+    each agent's seed 0 on POE at each rate, beside seed 0 of its main run (the thesis's 1e-3)."""
+    runs: dict[str, dict[float, dict]] = {}
+    for path in sorted((ASSETS / "baselines" / "lr").glob("lr_*/organism-*.json")):
+        r = json.loads(path.read_text())
+        runs.setdefault(r["config"]["algo"], {})[r["config"]["lr"]] = r
+    rates = sorted({lr for by_rate in runs.values() for lr in by_rate} | {1e-3})
+    lines = ["| agent | " + " | ".join(f"lr {lr:g}{' (the main run)' if lr == 1e-3 else ''}: final (best)"
+                                       for lr in rates) + " |", "|---|" + "---|" * len(rates)]
+    for algo in ("sac", "td3", "ddpg", "ppo", "a2c"):
+        main = next(r for r in _baselines("organism") if r["config"]["task"] == "poe" and r["config"]["algo"] == algo)
+        cells = []
+        for lr in rates:
+            if lr == 1e-3:  # seed 0 of the main run: the same seed and settings but for the rate
+                final, curve = main["final"]["per_seed"][0], main["curve"]["per_seed"][0]
+            elif lr in runs.get(algo, {}):
+                r = runs[algo][lr]
+                final, curve = r["final"]["per_seed"][0], r["curve"]["per_seed"][0]
+            else:
+                cells.append("not run")
+                continue
+            cells.append(f"{final:.2f} ({max(curve[1:]):.2f})")
+        lines.append(f"| {algo.upper()} | " + " | ".join(cells) + " |")
+    lines += ["", "POE with MGU memory, 90,000 environment steps, seed 0, every other setting the main table's; "
+                  "final: the validation return at the end; best: the highest validation during training "
+                  "(every 9,000 steps, the untrained policy left out). Standing still scores 10.73 "
+                  "(`assets/baselines/lr/`, docs/baselines.md)."]
+    return "\n".join(lines)
+
+
 BRAX_LEARNERS = {"bptt": "BPTT (ours)", "apg": "Brax APG", "ppo": "Brax PPO"}
 
 
@@ -352,6 +391,7 @@ TABLES = {
     "baselines_maze": baselines_maze_table,
     "baselines_organism": baselines_organism_table,
     "baselines_long": baselines_long_table,
+    "baselines_lr": baselines_lr_table,
     "baselines_brax": brax_compare_table,
 }
 BLOCK = re.compile(r"(<!-- generated: (\w+) -->\n)(.*?)(<!-- end: \2 -->)", re.S)
