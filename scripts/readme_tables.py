@@ -328,15 +328,13 @@ def baselines_lr_table() -> str:
         main = next(r for r in _baselines("organism") if r["config"]["task"] == "poe" and r["config"]["algo"] == algo)
         cells = []
         for lr in rates:
-            if lr == 1e-3:  # seed 0 of the main run: the same seed and settings but for the rate
-                final, curve = main["final"]["per_seed"][0], main["curve"]["per_seed"][0]
-            elif lr in runs.get(algo, {}):
-                r = runs[algo][lr]
-                final, curve = r["final"]["per_seed"][0], r["curve"]["per_seed"][0]
-            else:
+            # at 1e-3, seed 0 of the main run: the same seed and settings but for the rate
+            r = main if lr == 1e-3 else runs.get(algo, {}).get(lr)
+            if r is None:
                 cells.append("not run")
                 continue
-            cells.append(f"{final:.2f} ({max(curve[1:]):.2f})")
+            curve = r["curve"]["per_seed"][0]
+            cells.append(f"{r['final']['per_seed'][0]:.2f} ({max(curve[1:]):.2f})")
         lines.append(f"| {algo.upper()} | " + " | ".join(cells) + " |")
     lines += ["", "POE with MGU memory, 90,000 environment steps, seed 0, every other setting the main table's; "
                   "final: the validation return at the end; best: the highest validation during training "

@@ -66,9 +66,12 @@ BPTT_EVAL_EVERY = 10  # iterations between validations (fixed: 30,000 environmen
 
 
 def result_path(cfg: BaselineConfig, folder: Path | None = None) -> Path:
-    if folder == LR:
-        folder = LR / f"lr_{cfg.lr:g}"
     return (folder or OUT) / f"{cfg.label()}.json"
+
+
+def lr_folder(lr: float) -> Path:
+    """Where the learning-rate sweep keeps its runs at `lr`."""
+    return LR / f"lr_{lr:g}"
 
 
 def is_done(cfg: BaselineConfig, path: Path) -> bool:
@@ -209,7 +212,9 @@ def main(argv: list[str] | None = None) -> int:
             LONG.mkdir(exist_ok=True)
             run_baselines(args.only, args.dry_run, LONG_RUNS, LONG, algos=args.algos)
         if args.lr_sweep:
-            run_baselines(args.only, args.dry_run, LR_RUNS, LR, algos=args.algos)
+            for lr in LR_RATES:
+                run_baselines(args.only, args.dry_run, [c for c in LR_RUNS if c.lr == lr], lr_folder(lr),
+                              algos=args.algos)
     if args.dry_run or args.only == "maze" or args.algos:
         return 0
     from mbptt_mjx.checkpoint import atomic_write_json

@@ -300,7 +300,7 @@ def test_the_baselines_script_gives_every_agent_of_an_env_one_budget_and_filters
     assert {c.lr for c in script.LR_RUNS} == set(script.LR_RATES) and None not in script.LR_RATES
     for c in script.LR_RUNS:
         assert dataclasses.replace(c, lr=None, seeds=main_poe[c.algo].seeds) == main_poe[c.algo]
-        assert script.result_path(c, script.LR).parent.name == f"lr_{c.lr:g}"
+        assert script.result_path(c, script.lr_folder(c.lr)).parent.name == f"lr_{c.lr:g}"
     lr_cfg = script.LR_RUNS[0]
     path.write_text(json.dumps({"config": {"timesteps": lr_cfg.timesteps, "seeds": 1, "lr": 1e-3}}))
     assert not script.is_done(lr_cfg, path)
