@@ -80,11 +80,17 @@ def _body_of(env: Any) -> Any:
 
 def throughput(system: str, body: str, batch: int, *, steps: int | None = None, device: str | None = None,
                min_time: float = 1.0, max_repeats: int = 10, seed: int = 0, remat: bool = False,
-               microbatch: int | None = None) -> dict:
+               microbatch: int | None = None, compile_only: bool = False) -> dict:
     """One benchmark row (see the module docstring) for `system`'s default experiment on `body`;
     `remat`: the gradient recomputes each control step (`rollout`'s `remat`); `microbatch`: the
     gradient is summed over parts of this many trajectories (`learn.train.sum_over_microbatches`,
-    the trainer's TrainConfig.microbatch); the forward pass is always the whole batch at once."""
+    the trainer's TrainConfig.microbatch); the forward pass is always the whole batch at once.
+
+    `compile_only`: compile the row's two programs and run neither (the row then has
+    ``compiled_only`` and the compile seconds instead of throughputs): with JAX's persistent
+    cache on (`compile_cache.enable`), many such processes can fill the cache side by side on
+    a GPU machine's CPU cores, using no device memory for the rollouts, and a later run times
+    the rows alone, loading the programs (the MJX bicycle's gradient compiles for minutes)."""
     import jax
     import jax.numpy as jnp
 
@@ -112,6 +118,15 @@ def throughput(system: str, body: str, batch: int, *, steps: int | None = None, 
 
     forward = jax.jit(mean_return)
     grad = jax.jit(lambda p, s: sum_over_microbatches(jax.grad(mean_return), p, s, microbatch))
+    if compile_only:  # the same arguments as the timed calls below, so that they find these programs
+        seconds = {}
+        for name, fn in (("forward", forward), ("grad", grad)):
+            t0 = time.perf_counter()
+            fn.lower(params, states).compile()
+            seconds[name] = time.perf_counter() - t0
+        return {"system": system, "body": body, "batch": batch, "steps": horizon,
+                "device": device or device_name(), "remat": remat, "microbatch": microbatch,
+                "compiled_only": True, "compile_s_forward": seconds["forward"], "compile_s_grad": seconds["grad"]}
     jax.block_until_ready(forward(params, states))  # compile + warm up
     jax.block_until_ready(grad(params, states))
     t_fwd = best_seconds(lambda: forward(params, states), min_time, max_repeats)

@@ -23,7 +23,9 @@ Sections (``--only a,b``; default all that the machine allows):
   ``--bicycle-steps`` control steps (``--bicycle-remat``: the gradient recomputes
   each control step, so that large MJX batches fit; ``--bicycle-microbatch N``: it
   is summed over parts of N rides; a row whose gradient does not fit the device's
-  memory is recorded as ``skipped``);
+  memory is recorded as ``skipped``; ``--bicycle-compile-only`` with ``--compile-cache
+  DIR``: compile each row's programs into DIR and time nothing, so that one process
+  per row fills the cache side by side and a later run times the rows alone);
 * ``maze``: wall time of the full tabular table 3.2;
 * ``render``: frames per second of `mbptt render`'s organism scene at each
   ``--render-sizes`` (render only, and with the mp4 encoding;
@@ -34,6 +36,11 @@ Every throughput row has the same keys (`mbptt_mjx.bench`'s docstring).
 Example::
 
     python scripts/bench.py --only organism --json --out results/bench_cpu.json
+    # the MJX bicycle on a GPU: fill the cache, one row per process side by side, then time alone
+    python scripts/bench.py --only bicycle --bicycle-bodies mjx-randlov --bicycle-batches 1000 \
+        --bicycle-remat --bicycle-compile-only --compile-cache /tmp/jaxcache &   # ... one per row; wait
+    python scripts/bench.py --only bicycle --bicycle-bodies mjx-randlov,mjx-benchmark \
+        --bicycle-batches 100,1000,10000 --bicycle-remat --compile-cache /tmp/jaxcache --out rows.json
 """
 
 from __future__ import annotations
@@ -106,6 +113,11 @@ def main(argv: list[str] | None = None) -> int:
                         "programs only, so the cache changes their start-up, not their numbers; the "
                         "in-process time-to-target rows include compiling, so with a filled DIR they are "
                         "warm-cache rows (the result's 'compile_cache' names DIR) (default: no cache)")
+    p.add_argument("--bicycle-compile-only", action="store_true",
+                   help="bicycle rows: compile each row's forward and gradient programs into --compile-cache "
+                        "and time nothing (each row gives its compile seconds): several such processes, one "
+                        "row each, fill the cache side by side on a GPU machine's CPU cores; a later run of "
+                        "the same rows loads the programs and times them alone")
     p.add_argument("--breakdown-iterations", type=int, default=1500, help="breakdown: iterations of the run")
     p.add_argument("--maze-trials", type=int, default=10)
     p.add_argument("--maze-episodes", type=int, default=100_000)
@@ -117,6 +129,8 @@ def main(argv: list[str] | None = None) -> int:
     bad = [s for s in only if s not in SECTIONS]
     if bad:
         p.error(f"unknown section(s) {bad}; choose from {SECTIONS}")
+    if args.bicycle_compile_only and not args.compile_cache:
+        p.error("--bicycle-compile-only keeps the compiled programs in --compile-cache DIR: name the folder")
     modes = [m for m in (args.ttt_cache or "").split(",") if m]
     if set(modes) - {"cold", "warm", "off"}:
         p.error(f"--ttt-cache: modes are cold, warm and off, got {args.ttt_cache!r}")
@@ -181,7 +195,8 @@ def main(argv: list[str] | None = None) -> int:
                 try:
                     row = bench.throughput("bicycle", b, n, steps=args.bicycle_steps, min_time=float("inf"),
                                            max_repeats=3, remat=args.bicycle_remat,
-                                           microbatch=args.bicycle_microbatch)
+                                           microbatch=args.bicycle_microbatch,
+                                           compile_only=args.bicycle_compile_only)
                 except Exception as e:  # a batch this machine can't step, or whose gradient outgrows its memory
                     if not isinstance(e, ValueError) and "RESOURCE_EXHAUSTED" not in str(e):
                         raise

@@ -75,7 +75,7 @@ def throughput_table() -> str:
     for rel in THROUGHPUT_FILES:
         d = _load(rel)
         for r in d.get("organism", []) + d.get("bicycle", []):
-            if "skipped" in r:  # a row that did not fit the device's memory
+            if "skipped" in r or r.get("compiled_only"):  # did not fit the device's memory; timed nothing
                 continue
             key = (r["system"], r["body"], r["batch"], machine(r["device"]), bool(r.get("remat")))
             if key in seen:  # the first file that has a row wins (the newer, dedicated run)

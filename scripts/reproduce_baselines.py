@@ -51,8 +51,9 @@ RUNS = (
 # Long budgets, the issue's suggested 1M environment steps x 3 seeds, for the agents this CPU can afford
 # (PPO: 25-29 min per seed on one shared core, A2C 20-21 min); `--long` runs them into assets/baselines/long/.
 LONG = OUT / "long"
-LONG_RUNS = [BaselineConfig(env="organism", algo=a, task="poe", memory="mgu", seeds=3, timesteps=1_000_000,
-                            eval_every=50_000) for a in ("ppo", "a2c")]  # A2C: about 21 min per seed
+LONG_RUNS = [BaselineConfig(env="organism", algo=a, task=t, memory="none" if t == "fixed" else "mgu", seeds=3,
+                            timesteps=1_000_000, eval_every=50_000)
+             for t in ("poe", "fixed") for a in ("ppo", "a2c")]  # A2C: about 21 min per seed
 # A little learning-rate tuning (the thesis tuned its baselines' rates a little): POE with MGU, where every
 # agent ends below standing still at the thesis's 1e-3, at a third and three times that rate, seed 0 (the
 # first seed of the main runs, so that each row differs from it in the rate alone); `--lr-sweep` runs them
@@ -143,6 +144,23 @@ def run_bptt(task: str) -> dict:
                     "wall_s includes the first chunk's compile"}
 
 
+def validation_bound(task: str) -> float:
+    """The omniscient organism's mean return on the validation set the curves are scored on (the
+    same 10,000 episodes): no policy's validation return can exceed it."""
+    import jax
+    import numpy as np
+
+    from mbptt_mjx.experiments.organism import OrganismConfig, default_train_config, make_env
+    from mbptt_mjx.learn.train import make_train
+    from mbptt_mjx.tasks.organism import OrganismTaskConfig, omniscient_return
+
+    cfg = OrganismConfig(task=OrganismTaskConfig(task=task), memory="none" if task == "fixed" else "mgu")
+    train = make_train(make_env(cfg), cfg.actor, default_train_config(cfg))
+    states = train.validation_states()
+    pos0 = jax.vmap(train.env.position)(states)
+    return float(np.mean(jax.jit(jax.vmap(lambda p, f: omniscient_return(train.env.cfg, p, f)))(pos0, states.task)))
+
+
 def plot(task: str) -> None:
     import matplotlib
 
@@ -155,11 +173,12 @@ def plot(task: str) -> None:
             if c.env == "organism" and c.task == task and result_path(c).exists()]
     long = [json.loads(result_path(c, LONG).read_text()) for c in LONG_RUNS
             if c.env == "organism" and c.task == task and result_path(c, LONG).exists()]
+    bound = validation_bound(task)
     fig, axes = plt.subplots(1, 2, figsize=(11, 4))
     for ax, key, xlabel in ((axes[0], "env_steps", "environment steps"), (axes[1], "wall_s", "training time (s)")):
         b = bptt["curve"]
         ax.plot(b[key], b["value"], "k-", lw=2, label="BPTT (ours)")
-        ax.axhline(25.21, color="grey", ls="--", lw=1, label="omniscient bound 25.21")
+        ax.axhline(bound, color="grey", ls="--", lw=1, label=f"omniscient, same episodes: {bound:.2f}")
         if task == "poe":
             ax.axhline(10.73, color="grey", ls=":", lw=1, label="standing still 10.73")
         for r in runs:

@@ -17,6 +17,7 @@ Example (the screens of docs/organism.md, "Variants that did not lift the platea
     python scripts/sweep_organism.py assets/organism/sweeps/spec_screen.json --out screen.json
     python scripts/sweep_organism.py spec.json --only 0,3 --out part.json   # a subset (e.g. one per process)
     python scripts/sweep_organism.py spec.json --fresh 20000 --out s.json   # + each seed on 20,000 fresh episodes
+    python scripts/sweep_organism.py spec.json --fresh 20000 --fresh-seed 1,2 --out s.json  # + two fresh samples
 """
 
 from __future__ import annotations
@@ -30,9 +31,10 @@ import time
 from mbptt_mjx.commands.options import list_type, nonneg_int, seed
 
 
-def run_entry(sp: dict, fresh: int = 0, fresh_seed: int = 1) -> dict:
+def run_entry(sp: dict, fresh: int = 0, fresh_seeds: tuple[int, ...] = (1,)) -> dict:
     """Train one spec entry; with `fresh` > 0 also score every seed's final parameters on
-    `fresh` new episodes drawn from `fresh_seed` (`mbptt organism eval`'s numbers)."""
+    `fresh` new episodes drawn from each of `fresh_seeds` (`mbptt organism eval`'s numbers),
+    one key `fresh_eval_<fresh>_seed<s>` per sample."""
     import numpy as np
 
     from mbptt_mjx.experiments.organism import OrganismConfig, default_train_config, make_env
@@ -59,7 +61,8 @@ def run_entry(sp: dict, fresh: int = 0, fresh_seed: int = 1) -> dict:
     if fresh:
         from mbptt_mjx.commands.organism import evaluate
 
-        out[f"fresh_eval_{fresh}_seed{fresh_seed}"] = evaluate(train, ts, fresh, fresh_seed)
+        for s in fresh_seeds:
+            out[f"fresh_eval_{fresh}_seed{s}"] = evaluate(train, ts, fresh, s)
     return out
 
 
@@ -71,7 +74,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--out", help="write the results (a JSON list, rewritten atomically after each entry)")
     p.add_argument("--fresh", type=nonneg_int, default=0, metavar="EPISODES",
                    help="also score each seed's final parameters on this many fresh episodes (default: 0, off)")
-    p.add_argument("--fresh-seed", type=seed, default=1, help="the fresh episodes' seed (default: 1)")
+    p.add_argument("--fresh-seed", type=list_type(seed, "seeds"), default=(1,), metavar="S[,S...]",
+                   help="the fresh episodes' seed, or several comma-separated (one sample each, the same "
+                        "training scored on each; default: 1)")
     args = p.parse_args(argv)
     try:
         with open(args.spec) as f:
@@ -87,13 +92,16 @@ def main(argv: list[str] | None = None) -> int:
     results = []
     for i in idx:
         try:
-            r = run_entry(specs[i], args.fresh, args.fresh_seed)
+            r = run_entry(specs[i], args.fresh, tuple(args.fresh_seed))
         except (TypeError, ValueError) as e:
             p.error(f"entry {i} ({specs[i]['name']!r}): {e}")
-        fresh = r.get(f"fresh_eval_{args.fresh}_seed{args.fresh_seed}")
+        from mbptt_mjx.bench import device_name
+
+        r["device"], r["command"] = device_name(), " ".join(["python", *sys.argv])  # where and how it ran
+        fresh = [(s, r[f"fresh_eval_{args.fresh}_seed{s}"]) for s in args.fresh_seed] if args.fresh else []
         print(f"{r['name']:28s} mean={r['mean']:.3f} per-seed={[round(x, 3) for x in r['final']]} "
-              f"wall={r['wall_s']:.1f}s" + (f" fresh={fresh['mean_reward']:.3f} (lowest "
-                                            f"{min(fresh['per_seed']):.3f})" if fresh else ""), flush=True)
+              f"wall={r['wall_s']:.1f}s" + "".join(f" fresh seed {s}={f['mean_reward']:.3f} (lowest "
+                                                   f"{min(f['per_seed']):.3f})" for s, f in fresh), flush=True)
         results.append(r)
         if args.out:
             from mbptt_mjx.checkpoint import atomic_write_json

@@ -139,3 +139,39 @@ def test_the_bench_scripts_compile_cache_keeps_the_rows_programs_and_is_named(tm
     assert len(list(folder.iterdir())) >= 2, "the forward and gradient programs were not kept"
     assert script.main(args + ["--out", str(out)]) == 0
     assert "compile_cache" not in json.loads(out.read_text())
+
+
+def test_the_bench_scripts_compile_only_rows_fill_the_cache_that_a_timed_run_then_loads(tmp_path, capsys):
+    """`scripts/bench.py --bicycle-compile-only` compiles each bicycle row's programs into the cache
+    and times nothing; a timed run of the same rows then compiles nothing new (the cache holds no
+    more entries after it: the same programs were found), and the option without a cache is refused
+    naming what is missing."""
+    import importlib.util
+    import json
+    from pathlib import Path
+
+    from mbptt_mjx import compile_cache
+
+    spec = importlib.util.spec_from_file_location("bench_script", Path(__file__).resolve().parents[1] / "scripts" / "bench.py")
+    script = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(script)
+    folder, out = tmp_path / "cache", tmp_path / "rows.json"
+    args = ["--only", "bicycle", "--bicycle-bodies", "analytic", "--bicycle-batches", "2", "--bicycle-steps", "4",
+            "--compile-cache", str(folder), "--out", str(out)]
+    try:
+        assert script.main(args + ["--bicycle-compile-only"]) == 0
+        (row,) = json.loads(out.read_text())["bicycle"]
+        assert row["compiled_only"] and row["compile_s_grad"] > 0 and "grad_over_forward" not in row
+        kept = sorted(p.name for p in folder.iterdir())
+        assert len(kept) >= 2, "the forward and gradient programs were not kept"
+        assert script.main(args) == 0
+        (row,) = json.loads(out.read_text())["bicycle"]
+        assert row["grad_over_forward"] > 0 and "compiled_only" not in row
+        assert sorted(p.name for p in folder.iterdir()) == kept, "the timed run compiled programs anew"
+    finally:
+        compile_cache.enable(None)  # the rest of the session compiles without a cache, as before
+    capsys.readouterr()
+    with pytest.raises(SystemExit) as e:
+        script.main(["--only", "bicycle", "--bicycle-compile-only"])
+    assert e.value.code == 2 and "--bicycle-compile-only keeps the compiled programs in --compile-cache DIR" \
+        in capsys.readouterr().err

@@ -235,8 +235,8 @@ def test_unwritable_output_folder_is_refused_also_as_root(tmp_path, capsys):
 
 
 def test_the_sweep_scripts_fresh_scores_are_the_final_parameters_on_a_drawn_set(tmp_path, capsys):
-    """scripts/sweep_organism.py --fresh N --fresh-seed S scores each seed's final parameters on N
-    episodes drawn from S: with the validation set's own seed and size it must repeat the final
+    """scripts/sweep_organism.py --fresh N --fresh-seed S,T scores each seed's final parameters on N
+    episodes drawn from S and from T: with the validation set's own seed and size it must repeat the final
     validation reward seed for seed (catches the initial or another seed's parameters scored, or
     another sample drawn); a bad --fresh is refused naming it."""
     import importlib.util
@@ -251,12 +251,15 @@ def test_the_sweep_scripts_fresh_scores_are_the_final_parameters_on_a_drawn_set(
                        "rollback": None}}
     (tmp_path / "spec.json").write_text(json.dumps([entry]))
     out = tmp_path / "out.json"
-    assert script.main([str(tmp_path / "spec.json"), "--fresh", str(n), "--fresh-seed", str(val_seed),
+    other = val_seed + 1
+    assert script.main([str(tmp_path / "spec.json"), "--fresh", str(n), "--fresh-seed", f"{val_seed},{other}",
                         "--out", str(out)]) == 0
     (r,) = json.loads(out.read_text())
     fresh = r[f"fresh_eval_{n}_seed{val_seed}"]
     assert fresh["episodes"] == n and len(fresh["per_seed"]) == 2
     assert fresh["per_seed"] == pytest.approx(r["final"], rel=1e-5)
+    # the second sample scores the same parameters on other episodes: its own numbers, not a copy
+    assert r[f"fresh_eval_{n}_seed{other}"]["per_seed"] != pytest.approx(r["final"], rel=1e-5)
     assert r["validation_reward"][0] != r["final"]  # it trained: the first and last validations differ
     capsys.readouterr()
     with pytest.raises(SystemExit) as e:
