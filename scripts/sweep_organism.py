@@ -97,7 +97,8 @@ def main(argv: list[str] | None = None) -> int:
             p.error(f"entry {i} ({specs[i]['name']!r}): {e}")
         from mbptt_mjx.bench import device_name
 
-        r["device"], r["command"] = device_name(), " ".join(["python", *sys.argv])  # where and how it ran
+        called = sys.argv if argv is None else ["scripts/sweep_organism.py", *argv]
+        r["device"], r["command"] = device_name(), " ".join(["python", *called])  # where and how it ran
         fresh = [(s, r[f"fresh_eval_{args.fresh}_seed{s}"]) for s in args.fresh_seed] if args.fresh else []
         print(f"{r['name']:28s} mean={r['mean']:.3f} per-seed={[round(x, 3) for x in r['final']]} "
               f"wall={r['wall_s']:.1f}s" + "".join(f" fresh seed {s}={f['mean_reward']:.3f} (lowest "

@@ -258,6 +258,7 @@ def test_the_sweep_scripts_fresh_scores_are_the_final_parameters_on_a_drawn_set(
     fresh = r[f"fresh_eval_{n}_seed{val_seed}"]
     assert fresh["episodes"] == n and len(fresh["per_seed"]) == 2
     assert fresh["per_seed"] == pytest.approx(r["final"], rel=1e-5)
+    assert r["command"].endswith(f"--fresh-seed {val_seed},{other} --out {out}") and r["device"]
     # the second sample scores the same parameters on other episodes: its own numbers, not a copy
     assert r[f"fresh_eval_{n}_seed{other}"]["per_seed"] != pytest.approx(r["final"], rel=1e-5)
     assert r["validation_reward"][0] != r["final"]  # it trained: the first and last validations differ
