@@ -108,17 +108,24 @@ def run_baselines(only: str | None, dry: bool, runs: list[BaselineConfig] = RUNS
               file=sys.stderr)
 
 
+def bptt_config(task: str):
+    """Our organism experiment on `task` beside the baselines: no memory on fixed food, MGU on POE."""
+    from mbptt_mjx.experiments.organism import OrganismConfig
+    from mbptt_mjx.tasks.organism import OrganismTaskConfig
+
+    return OrganismConfig(task=OrganismTaskConfig(task=task), memory="none" if task == "fixed" else "mgu")
+
+
 def run_bptt(task: str) -> dict:
     """Our BPTT on `task` (the organism's tuned defaults, fewer iterations, 1 seed), validated
     every 50 iterations on the same fixed set the baselines are scored on."""
     import jax
     import numpy as np
 
-    from mbptt_mjx.experiments.organism import OrganismConfig, default_train_config, make_env
+    from mbptt_mjx.experiments.organism import default_train_config, make_env
     from mbptt_mjx.learn.train import make_train
-    from mbptt_mjx.tasks.organism import OrganismTaskConfig
 
-    cfg = OrganismConfig(task=OrganismTaskConfig(task=task), memory="none" if task == "fixed" else "mgu")
+    cfg = bptt_config(task)
     tc = dataclasses.replace(default_train_config(cfg), iterations=BPTT_ITERATIONS[task],
                              eval_every=BPTT_EVAL_EVERY, rollback=None)
     train = make_train(make_env(cfg), cfg.actor, tc)
@@ -147,18 +154,15 @@ def run_bptt(task: str) -> dict:
 def validation_bound(task: str) -> float:
     """The omniscient organism's mean return on the validation set the curves are scored on (the
     same 10,000 episodes): no policy's validation return can exceed it."""
-    import jax
     import numpy as np
 
-    from mbptt_mjx.experiments.organism import OrganismConfig, default_train_config, make_env
+    from mbptt_mjx.experiments.organism import default_train_config, make_env
     from mbptt_mjx.learn.train import make_train
-    from mbptt_mjx.tasks.organism import OrganismTaskConfig, omniscient_return
+    from mbptt_mjx.tasks.organism import omniscient_returns
 
-    cfg = OrganismConfig(task=OrganismTaskConfig(task=task), memory="none" if task == "fixed" else "mgu")
+    cfg = bptt_config(task)
     train = make_train(make_env(cfg), cfg.actor, default_train_config(cfg))
-    states = train.validation_states()
-    pos0 = jax.vmap(train.env.position)(states)
-    return float(np.mean(jax.jit(jax.vmap(lambda p, f: omniscient_return(train.env.cfg, p, f)))(pos0, states.task)))
+    return float(np.mean(omniscient_returns(train.env, train.validation_states())))
 
 
 def plot(task: str) -> None:

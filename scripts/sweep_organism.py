@@ -89,15 +89,15 @@ def main(argv: list[str] | None = None) -> int:
             raise ValueError(f"--only indices {bad} are out of range 0..{len(specs) - 1}")
     except (OSError, ValueError) as e:
         p.error(str(e))
+    from mbptt_mjx.bench import device_name
+
+    called = sys.argv if argv is None else ["scripts/sweep_organism.py", *argv]
     results = []
     for i in idx:
         try:
             r = run_entry(specs[i], args.fresh, tuple(args.fresh_seed))
         except (TypeError, ValueError) as e:
             p.error(f"entry {i} ({specs[i]['name']!r}): {e}")
-        from mbptt_mjx.bench import device_name
-
-        called = sys.argv if argv is None else ["scripts/sweep_organism.py", *argv]
         r["device"], r["command"] = device_name(), " ".join(["python", *called])  # where and how it ran
         fresh = [(s, r[f"fresh_eval_{args.fresh}_seed{s}"]) for s in args.fresh_seed] if args.fresh else []
         print(f"{r['name']:28s} mean={r['mean']:.3f} per-seed={[round(x, 3) for x in r['final']]} "

@@ -11,7 +11,7 @@ from scipy import stats
 from mbptt_mjx.bodies.point_mass import PointMassBody
 from mbptt_mjx.experiments.organism import OrganismConfig, make_env
 from mbptt_mjx.learn.train import TrainConfig, make_train
-from mbptt_mjx.tasks.organism import Food, OrganismEnv, OrganismTaskConfig, omniscient_return
+from mbptt_mjx.tasks.organism import Food, OrganismEnv, OrganismTaskConfig, omniscient_return, omniscient_returns
 from mbptt_mjx.policy import ActorConfig
 
 R, Z = 4.0, 0.5  # food xy ~ U[-R, R]^2, z ~ U[-Z, Z]
@@ -110,12 +110,14 @@ def test_omniscient_bound_per_episode_and_its_mean_without_the_z_term():
     the exact expectation over the square (quadrature; 25.2119, DESIGN.md: 25.21)
     within 4 standard errors (about 0.1; with the z term in, 0.25). The
     per-episode check is exact (1e-9), where "no policy beats it" allowed
-    any bound that is high enough."""
+    any bound that is high enough. The batched helper `omniscient_returns` (what the
+    eval commands and the baselines' plots use) gives these bounds exactly."""
     cfg = OrganismTaskConfig(task="poe")
     env = OrganismEnv(PointMassBody(), cfg)
     states = jax.vmap(env.reset)(jax.random.split(jax.random.key(11), 20_000))
     pos0 = jax.vmap(env.position)(states)
-    bound = np.asarray(jax.vmap(lambda p, f: omniscient_return(cfg, p, f))(pos0, states.task))
+    bound = np.asarray(omniscient_returns(env, states))  # the batched helper the eval commands use
+    np.testing.assert_array_equal(bound, np.asarray(jax.vmap(lambda p, f: omniscient_return(cfg, p, f))(pos0, states.task)))
     xy, z = _food(states)
     np.testing.assert_array_equal(np.asarray(pos0), 0.0)
     r = np.hypot(xy[:, 0], xy[:, 1])

@@ -126,14 +126,12 @@ def evaluate(train, ts, episodes: int, seed: int) -> dict:
     import jax
     import numpy as np
 
-    from mbptt_mjx.tasks.organism import omniscient_return
+    from mbptt_mjx.tasks.organism import omniscient_returns
 
     states = train.draw(jax.random.key(seed), episodes)
     rets = np.asarray(jax.jit(jax.vmap(lambda p: train.returns(p, states)[0]))(ts.params))  # (K, N)
     per_episode = rets.mean(axis=0)  # average over seeds: the sample noise of the mean
-    task = train.env.cfg
-    pos0 = jax.vmap(train.env.position)(states)
-    bound = np.asarray(jax.jit(jax.vmap(lambda p, f: omniscient_return(task, p, f)))(pos0, states.task))
+    bound = np.asarray(omniscient_returns(train.env, states))
     return {
         "mean_reward": float(rets.mean()),
         "per_seed": [float(x) for x in rets.mean(axis=1)],

@@ -162,6 +162,13 @@ def omniscient_return(cfg: OrganismTaskConfig, pos: jax.Array, food: Food, max_s
     return jnp.sum(rewards)
 
 
+def omniscient_returns(env: OrganismEnv, states: Any) -> jax.Array:
+    """The omniscient organism's return from each of the batched start `states` of `env`
+    (or of an env wrapping it): per episode, the most any policy can score there."""
+    pos0 = jax.vmap(env.position)(states)
+    return jax.jit(jax.vmap(lambda p, f: omniscient_return(env.cfg, p, f)))(pos0, states.task)
+
+
 def expected_omniscient_return(env: OrganismEnv, episodes: int = 200_000, seed: int = 0) -> float:
     """The omniscient organism's mean return over `episodes` starts drawn by
     `env.reset` (POE and fixed food: 25.21 +- 0.003 for the thesis's task): the
