@@ -28,7 +28,7 @@ ROWS = {
     "poe_none": (["--memory", "none"], 10.76, "POE, sensor, no memory (table 6.1, fig 5.6)"),
     "poe_identity": (["--memory", "identity"], 17.35, "POE, identity memory (table 6.1)"),
     "poe_mgu": (["--memory", "mgu"], 22.74, "POE, MGU (fig 5.4: ~22.5; table 6.1: 22.74)"),
-    "poe_mgu_thesis": (["--memory", "mgu", "--no-shortcuts", "--sensor-gain", "1", "--lr", "1e-3",
+    "poe_mgu_thesis": (["--memory", "mgu", "--no-shortcuts", "--sensor-gain", "1", "--optimizer", "adam", "--lr", "1e-3",
                         "--schedule", "constant", "--grad-clip", "0", "--batch-size", "100", "--iterations", "10000"],
                        22.74, "POE, MGU, the thesis's actor and optimiser (10,000 iterations)"),
     "poe_gru": (["--memory", "gru"], None, "POE, GRU"),

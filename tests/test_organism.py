@@ -279,6 +279,43 @@ def test_warmup_rises_linearly_from_zero_to_the_peak(schedule):
     np.testing.assert_allclose(steps, [0.0, 0.125, 0.25, 0.375, 0.5], rtol=1e-6, atol=1e-12)
 
 
+def test_muon_orthogonalises_a_weight_matrix_step_at_the_schedules_rate_and_steps_biases_like_adam():
+    """optimizer "muon": a weight matrix's update is its momentum made nearly orthogonal (every singular
+    value of update / lr near 1, where Adam's first step, lr x sign(G), keeps G's spread), scaled by the
+    cosine schedule like any other optimizer's; a bias (not a matrix) moves by the same amount in every
+    coordinate, against its gradient's sign, as Adam's first step does (catches muon applied to nothing,
+    to the biases too, or outside the schedule)."""
+    from mbptt_mjx.learn.train import make_optimizer
+
+    rng = np.random.default_rng(0)
+    u, _ = np.linalg.qr(rng.normal(size=(6, 6)))
+    v, _ = np.linalg.qr(rng.normal(size=(5, 5)))
+    g_w = (u[:, :5] * np.linspace(1.0, 10.0, 5)) @ v.T  # singular values 1 .. 10
+    grads = {"w": jnp.asarray(g_w, jnp.float32), "b": jnp.asarray([2.0, -0.5, 0.1], jnp.float32)}
+    params = jax.tree_util.tree_map(jnp.zeros_like, grads)
+
+    def steps(optimizer, schedule, n):
+        opt = make_optimizer(TrainConfig(iterations=100, lr=0.1, optimizer=optimizer, schedule=schedule,
+                                         lr_final_ratio=0.01))
+        state, out = opt.init(params), []
+        for _ in range(n):
+            upd, state = opt.update(grads, state, params)
+            out.append(jax.tree_util.tree_map(np.asarray, upd))
+        return out
+
+    first = steps("muon", "constant", 1)[0]
+    sv = np.linalg.svd(first["w"], compute_uv=False) / 0.1
+    assert sv.min() > 0.6 and sv.max() < 1.25, sv
+    adam_sv = np.linalg.svd(steps("adam", "constant", 1)[0]["w"], compute_uv=False)
+    assert adam_sv.max() / adam_sv.min() > 2.0  # Adam does not orthogonalise: the test can tell them apart
+    b = first["b"]
+    np.testing.assert_allclose(np.abs(b), np.abs(b[0]), rtol=1e-5)
+    np.testing.assert_array_equal(np.sign(b), -np.sign(np.asarray(grads["b"])))
+    cos = steps("muon", "cosine", 101)  # the same gradient every step: the last update is at lr x 0.01
+    ratio = np.linalg.norm(cos[100]["w"]) / np.linalg.norm(cos[1]["w"])
+    assert ratio == pytest.approx(0.01, rel=0.02)
+
+
 def test_adamw_decays_the_weights_in_the_training_step():
     """One training step with AdamW is Adam's step plus lr * weight_decay * params (optax's default
     decay, 1e-4): the step hands the parameters to the optimizer (AdamW cannot decay without them)."""

@@ -8,7 +8,7 @@ import math
 import numpy as np
 
 SAMPLINGS = ("iid", "qmc")
-OPTIMIZER_NAMES = ("adam", "adamw", "sgd")  # optax.adam, optax.adamw, optax.sgd (learn.train)
+OPTIMIZER_NAMES = ("adam", "adamw", "sgd", "muon")  # optax.adam, optax.adamw, optax.sgd, optax.contrib.muon (learn.train)
 SCHEDULES = ("constant", "cosine")
 
 
@@ -33,7 +33,7 @@ class TrainConfig:
     iterations: int = 3000  # parameter updates
     batch_size: int = 100  # trajectories per update
     lr: float = 1e-3  # peak learning rate of the optimizer
-    optimizer: str = dataclasses.field(default="adam", metadata={"choices": OPTIMIZER_NAMES})  # optax optimizer
+    optimizer: str = dataclasses.field(default="adam", metadata={"choices": OPTIMIZER_NAMES})  # optax optimizer ("muon": orthogonalised momentum for the weight matrices, Adam for the biases, both at lr)
     schedule: str = dataclasses.field(default="constant", metadata={"choices": SCHEDULES})  # learning-rate schedule ("cosine" decays to lr_final_ratio x lr)
     lr_final_ratio: float = 0.01  # cosine schedule: final lr / peak lr
     warmup: int = 0  # linear learning-rate warm-up iterations

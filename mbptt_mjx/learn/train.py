@@ -27,7 +27,10 @@ from mbptt_mjx.learn.config import OPTIMIZER_NAMES, TrainConfig, check_microbatc
 from mbptt_mjx.learn.rollout import Policy, episode_return, rollout, survival
 from mbptt_mjx.policy import ActorConfig, apply_actor, init_actor
 
-OPTIMIZERS = {"adam": optax.adam, "adamw": optax.adamw, "sgd": optax.sgd}
+# muon (Jordan et al. 2024; optax.contrib): each weight matrix's update is its Nesterov momentum made
+# (nearly) orthogonal by five Newton-Schulz iterations, so that every direction of the matrix moves at
+# the same rate; the leaves that are not matrices (biases) take Adam's step at the same learning rate.
+OPTIMIZERS = {"adam": optax.adam, "adamw": optax.adamw, "sgd": optax.sgd, "muon": optax.contrib.muon}
 assert tuple(OPTIMIZERS) == OPTIMIZER_NAMES
 
 
