@@ -314,6 +314,12 @@ def test_muon_orthogonalises_a_weight_matrix_step_at_the_schedules_rate_and_step
     cos = steps("muon", "cosine", 101)  # the same gradient every step: the last update is at lr x 0.01
     ratio = np.linalg.norm(cos[100]["w"]) / np.linalg.norm(cos[1]["w"])
     assert ratio == pytest.approx(0.01, rel=0.02)
+    # a matrix with no entries (an actor with no inputs) is no matrix to orthogonalise: optax's muon
+    # divides by its fan-in of 0 at trace time; it must take a (vacuous) Adam step instead
+    empty = {"w": jnp.zeros((0, 4)), "b": jnp.zeros(4)}
+    opt = make_optimizer(TrainConfig(iterations=10, lr=0.1, optimizer="muon"))
+    upd, _ = opt.update({"w": jnp.zeros((0, 4)), "b": jnp.ones(4)}, opt.init(empty), empty)
+    assert upd["w"].shape == (0, 4) and np.all(np.isfinite(np.asarray(upd["b"])))
 
 
 def test_adamw_decays_the_weights_in_the_training_step():

@@ -27,10 +27,20 @@ from mbptt_mjx.learn.config import OPTIMIZER_NAMES, TrainConfig, check_microbatc
 from mbptt_mjx.learn.rollout import Policy, episode_return, rollout, survival
 from mbptt_mjx.policy import ActorConfig, apply_actor, init_actor
 
-# muon (Jordan et al. 2024; optax.contrib): each weight matrix's update is its Nesterov momentum made
-# (nearly) orthogonal by five Newton-Schulz iterations, so that every direction of the matrix moves at
-# the same rate; the leaves that are not matrices (biases) take Adam's step at the same learning rate.
-OPTIMIZERS = {"adam": optax.adam, "adamw": optax.adamw, "sgd": optax.sgd, "muon": optax.contrib.muon}
+def muon(learning_rate) -> optax.GradientTransformation:
+    """Muon (Jordan et al. 2024; `optax.contrib.muon`): each weight matrix's update is its Nesterov
+    momentum made (nearly) orthogonal by five Newton-Schulz iterations, so that every direction of the
+    matrix moves at the same rate; the leaves that are not matrices (biases), and matrices with no
+    entries (an actor with no inputs: POE without sensor and memory), take Adam's step at the same
+    learning rate (optax's muon would divide by their fan-in of 0)."""
+    def matrices(params):
+        return jax.tree_util.tree_map(
+            lambda x: optax.contrib.MuonDimensionNumbers() if x.ndim == 2 and min(x.shape) > 0 else None, params)
+
+    return optax.contrib.muon(learning_rate, muon_weight_dimension_numbers=matrices)
+
+
+OPTIMIZERS = {"adam": optax.adam, "adamw": optax.adamw, "sgd": optax.sgd, "muon": muon}
 assert tuple(OPTIMIZERS) == OPTIMIZER_NAMES
 
 

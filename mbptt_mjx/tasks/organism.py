@@ -171,8 +171,11 @@ def omniscient_returns(env: OrganismEnv, states: Any) -> jax.Array:
 
 def expected_omniscient_return(env: OrganismEnv, episodes: int = 200_000, seed: int = 0) -> float:
     """The omniscient organism's mean return over `episodes` starts drawn by
-    `env.reset` (POE and fixed food: 25.21 +- 0.003 for the thesis's task): the
-    upper bound that the figures draw, computed, not typed in."""
+    `env.reset`: the upper bound that the figures draw, computed, not typed in.
+    For the thesis's task both expectations are 25.21 (over ten seeds of
+    200,000 starts: fixed food 25.212 +- 0.003, POE 25.215 +- 0.010); POE's
+    return varies more from start to start, so one sample of 200,000 starts
+    is within about 0.03 of it (seed 0: 25.225)."""
     keys = jax.random.split(jax.random.key(seed), episodes)
 
     def one(key):
