@@ -102,11 +102,15 @@ def time_to_target_table() -> str:
         runs += [(r, rel) for r in _load(rel)["time_to_target"]]
     for m in _load("bench/ttt_mjx_gpu.json")["machines"].values():
         runs += [(r, "bench/ttt_mjx_gpu.json") for r in m["runs"]]
-    for rel in ("bench/ttt_h200.json", "bench/ttt_h100.json"):
+    for rel in ("bench/ttt_h200.json", "bench/ttt_h100.json", "bench/ttt_cpu_muon.json",
+                "bench/ttt_cpu_muon_batch200.json", "bench/ttt_h100_muon.json", "bench/ttt_h100_muon_batch1000.json",
+                "bench/ttt_h100_muon_batch3000.json"):
         runs += [(r, rel) for r in _load(rel)["time_to_target"]]
     for r, rel in runs:
         o = r.get("overrides") or {}
-        settings = "training defaults" if not o else ", ".join(f"{k}={v}" for k, v in o.items())
+        # rows without "optimizer" predate muon (the POE default since 2026-12-22): Adam's defaults
+        opt = "" if "optimizer" in o else f" ({r.get('optimizer', 'adam')})"
+        settings = f"training defaults{opt}" if not o else ", ".join(f"{k}={v}" for k, v in o.items()) + opt
         lines.append(f"| {r['body']} | {r['target']} | {machine(r['device'])} | "
                      f"{_num(r['seconds'], '.1f') if r['seconds'] is not None else 'not reached'} | "
                      f"{_num(r['iteration'], ',')} | {settings} | {r.get('note', '')} | `{rel}` |")
@@ -364,7 +368,11 @@ def brax_compare_table() -> str:
             load = f"{x['loadavg_start'][0]:.1f}-{x['loadavg_end'][0]:.1f}"
             m = r["machine"]
             where = f"{m['cpu_count']}-core CPU" if m["device"].startswith("cpu") else machine(m["device"])
-            lines.append(f"| {BRAX_LEARNERS[name]} | {where} ({load}) | " + " | ".join(cells)
+            opt = (x.get("settings") or {}).get("optimizer") if name == "bptt" else None
+            label = BRAX_LEARNERS[name] + (f", {opt}" if opt else "")
+            if "_warm" in p.stem:
+                label += ", warm compile cache"
+            lines.append(f"| {label} | {where} ({load}) | " + " | ".join(cells)
                          + f" | {best['value']:.2f} ({best['env_steps'] / 1e6:.1f}M) | {x['stopped']} | "
                          f"`baselines/{p.name}` |")
     lines += ["", "Time from each learner's start (building its env and every compile included, its validations "

@@ -145,7 +145,7 @@ def run_bptt(task: str) -> dict:
 
     return {"task": task, "memory": cfg.memory, "iterations": tc.iterations, "eval_every": tc.eval_every,
             "batch_size": tc.batch_size,
-            "lr": tc.lr, "curve": {"env_steps": steps, "value": values, "wall_s": wall},
+            "lr": tc.lr, "optimizer": tc.optimizer, "curve": {"env_steps": steps, "value": values, "wall_s": wall},
             "final": values[-1], "machine": machine(),
             "note": "1 seed, the organism's tuned BPTT defaults (docs/organism.md), no divergence guard; "
                     "wall_s includes the first chunk's compile"}

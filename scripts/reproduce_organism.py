@@ -134,7 +134,8 @@ def write_report(out: Path, rows: list[str], results: dict, args) -> None:
         lines.append(f"| {label} | {thesis_s} | {mean[0]:.2f} ± {half[0]:.2f} | {ev_s} | {bound_s} | {per_seed.max():.2f} | "
                      f"{len(per_seed)} | {its} |")
     lines.append("")
-    lines.append(f"Omniscient upper bound (POE and fixed food, expected over 200,000 starts): {bound:.2f}. "
+    lines.append(f"Omniscient upper bound (POE and fixed food): {bound:.2f} on one sample of 200,000 starts "
+                 "(its expectation: 25.21, `tasks.organism.expected_omniscient_return`). "
                  f"Standing still on POE: {stand_still_return():.3f}.")
     lines.append(f"Body: {args.body}; validation: the fixed 10,000-episode set; fresh eval: "
                  f"{args.eval_episodes} new episodes (seed 1), ± one standard error.")
