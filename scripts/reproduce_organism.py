@@ -28,7 +28,7 @@ ROWS = {
     "poe_none": (["--memory", "none"], 10.76, "POE, sensor, no memory (table 6.1, fig 5.6)"),
     "poe_identity": (["--memory", "identity"], 17.35, "POE, identity memory (table 6.1)"),
     "poe_mgu": (["--memory", "mgu"], 22.74, "POE, MGU (fig 5.4: ~22.5; table 6.1: 22.74)"),
-    "poe_mgu_thesis": (["--memory", "mgu", "--no-shortcuts", "--sensor-gain", "1", "--lr", "1e-3",
+    "poe_mgu_thesis": (["--memory", "mgu", "--no-shortcuts", "--sensor-gain", "1", "--optimizer", "adam", "--lr", "1e-3",
                         "--schedule", "constant", "--grad-clip", "0", "--batch-size", "100", "--iterations", "10000"],
                        22.74, "POE, MGU, the thesis's actor and optimiser (10,000 iterations)"),
     "poe_gru": (["--memory", "gru"], None, "POE, GRU"),
@@ -134,7 +134,8 @@ def write_report(out: Path, rows: list[str], results: dict, args) -> None:
         lines.append(f"| {label} | {thesis_s} | {mean[0]:.2f} ± {half[0]:.2f} | {ev_s} | {bound_s} | {per_seed.max():.2f} | "
                      f"{len(per_seed)} | {its} |")
     lines.append("")
-    lines.append(f"Omniscient upper bound (POE and fixed food, expected over 200,000 starts): {bound:.2f}. "
+    lines.append(f"Omniscient upper bound (POE and fixed food): {bound:.2f} on one sample of 200,000 starts "
+                 "(its expectation: 25.21, `tasks.organism.expected_omniscient_return`). "
                  f"Standing still on POE: {stand_still_return():.3f}.")
     lines.append(f"Body: {args.body}; validation: the fixed 10,000-episode set; fresh eval: "
                  f"{args.eval_episodes} new episodes (seed 1), ± one standard error.")
