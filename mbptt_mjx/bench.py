@@ -250,7 +250,8 @@ def time_to_target(target: float, body: str, max_seconds: float, overrides: dict
 
     fit(train, [0], progress=False, hooks=[watch, stop_at(target)], precompile=True)
     return {"body": body, "target": target, "device": device_name(), "overrides": overrides,
-            "optimizer": cfg.optimizer,  # the default's changes over time (Adam, then muon): say which ran
+            # the defaults changed over time (Adam, then muon; 300 x 10,000, then 200 x 24,000): say which ran
+            "optimizer": cfg.optimizer, "batch_size": cfg.batch_size, "iterations": cfg.iterations,
             "jax_devices": jax.device_count(),  # the batch is split over all of them (learn.train)
             "seconds": reached.get("s"), "iteration": reached.get("it"),
             "gave_up_after_s": None if reached else best.get("elapsed_s"),

@@ -47,6 +47,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import shlex
 import sys
 import time
 
@@ -122,6 +123,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--maze-trials", type=int, default=10)
     p.add_argument("--maze-episodes", type=int, default=100_000)
     p.add_argument("--render-sizes", default="320x240,640x480", help="render: frame sizes WIDTHxHEIGHT")
+    p.add_argument("--note", metavar="TEXT",
+                   help="what the machine was doing besides (other jobs, pinning, load): written into the "
+                        "result and each time-to-target row, whose table shows it")
     p.add_argument("--json", action="store_true", help="print the result as one JSON object on stdout")
     p.add_argument("--out", help="also write the JSON object to this file")
     args = p.parse_args(argv)
@@ -135,7 +139,10 @@ def main(argv: list[str] | None = None) -> int:
     if set(modes) - {"cold", "warm", "off"}:
         p.error(f"--ttt-cache: modes are cold, warm and off, got {args.ttt_cache!r}")
 
-    result: dict = {"python": sys.version.split()[0], "started": time.strftime("%Y-%m-%dT%H:%M:%S")}
+    result: dict = {"python": sys.version.split()[0], "started": time.strftime("%Y-%m-%dT%H:%M:%S"),
+                    "command": "python scripts/bench.py " + shlex.join(sys.argv[1:] if argv is None else argv)}
+    if args.note:
+        result["note"] = args.note
 
     def checkpoint_partial() -> None:  # a killed run keeps the sections it finished
         if args.out:
@@ -181,6 +188,9 @@ def main(argv: list[str] | None = None) -> int:
                             t, b, args.max_seconds, overrides, None if mode == "off" else folder,
                             None if mode == "off" else mode))
                         checkpoint_partial()
+        if args.note:
+            for row in result["time_to_target"]:
+                row["note"] = args.note
         checkpoint_partial()
     if "startup" in only:
         # alternated, so that a busy machine slows both alike

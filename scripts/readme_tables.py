@@ -63,8 +63,10 @@ def organism_table(rel: str) -> str:
     return "\n".join(lines)
 
 
-# first file first: bench_gpu_h100.json also holds MJX rows of the earlier body (velocity servo, 2 substeps)
-THROUGHPUT_FILES = ["bench/bench_cpu.json", "bench/bench_bicycle_mjx_cpu.json", "bench/bench_gpu_h100_mjx.json", "bench/bench_gpu_h100.json",
+# first file first: bench_gpu_h100.json also holds MJX rows of the earlier body (velocity servo, 2 substeps);
+# bench_cpu_organism_2cores*.json (2026-12-22, the written-out MGU backward) replace bench_cpu.json's organism rows
+THROUGHPUT_FILES = ["bench/bench_cpu_organism_2cores.json", "bench/bench_cpu_organism_2cores_microbatch250.json",
+                    "bench/bench_cpu.json", "bench/bench_bicycle_mjx_cpu.json", "bench/bench_gpu_h100_mjx.json", "bench/bench_gpu_h100.json",
                     "bench/bicycle_mjx_h200/remat.json", "bench/bicycle_mjx_h200/plain.json"]
 
 
@@ -77,7 +79,7 @@ def throughput_table() -> str:
         for r in d.get("organism", []) + d.get("bicycle", []):
             if "skipped" in r or r.get("compiled_only"):  # did not fit the device's memory; timed nothing
                 continue
-            key = (r["system"], r["body"], r["batch"], machine(r["device"]), bool(r.get("remat")))
+            key = (r["system"], r["body"], r["batch"], machine(r["device"]), bool(r.get("remat")), r.get("microbatch"))
             if key in seen:  # the first file that has a row wins (the newer, dedicated run)
                 continue
             seen.add(key)
@@ -104,16 +106,25 @@ def time_to_target_table() -> str:
         runs += [(r, "bench/ttt_mjx_gpu.json") for r in m["runs"]]
     for rel in ("bench/ttt_h200.json", "bench/ttt_h100.json", "bench/ttt_cpu_muon.json",
                 "bench/ttt_cpu_muon_batch200.json", "bench/ttt_h100_muon.json", "bench/ttt_h100_muon_batch1000.json",
-                "bench/ttt_h100_muon_batch3000.json"):
+                "bench/ttt_h100_muon_batch3000.json", "bench/ttt_cpu_muon_200x24k.json",
+                "bench/ttt_cpu_2cores_200x24k.json", "bench/ttt_cpu_2cores_200x24k_round2.json"):
         runs += [(r, rel) for r in _load(rel)["time_to_target"]]
     for r, rel in runs:
         o = r.get("overrides") or {}
-        # rows without "optimizer" predate muon (the POE default since 2026-12-22): Adam's defaults
-        opt = "" if "optimizer" in o else f" ({r.get('optimizer', 'adam')})"
-        settings = f"training defaults{opt}" if not o else ", ".join(f"{k}={v}" for k, v in o.items()) + opt
+        # the defaults of a row's day: rows without "optimizer" predate muon (Adam), rows without
+        # "batch_size" the 200 x 24,000 schedule (300 x 10,000); an override wins over both
+        ran = {"optimizer": r.get("optimizer", "adam"), "batch_size": r.get("batch_size", 300),
+               "iterations": r.get("iterations", 10_000), **o}
+        what = f" ({ran['optimizer']}, {ran['batch_size']:,} x {ran['iterations']:,})"
+        settings = "training defaults" + what if not o else ", ".join(f"{k}={v}" for k, v in o.items()) + what
+        note = r.get("note", "")
+        if r.get("compile_cache") and "compile cache" not in note:
+            note += f"; compile cache {r['compile_cache']}"
+        if r.get("process_seconds") and "from process launch" not in note and "process's start" not in note:
+            note += f"; {r['process_seconds']:.1f} s from process launch"
         lines.append(f"| {r['body']} | {r['target']} | {machine(r['device'])} | "
                      f"{_num(r['seconds'], '.1f') if r['seconds'] is not None else 'not reached'} | "
-                     f"{_num(r['iteration'], ',')} | {settings} | {r.get('note', '')} | `{rel}` |")
+                     f"{_num(r['iteration'], ',')} | {settings} | {note} | `{rel}` |")
     return "\n".join(lines)
 
 

@@ -86,7 +86,8 @@ def test_a_time_to_target_row_of_a_fresh_process_names_its_cache_and_counts_from
                                                               "val_episodes": 8, "memory_nodes": 2},
                                        compile_cache=str(tmp_path / "c"), label="cold")
     assert row["compile_cache"] == "cold" and row["iteration"] == 1
-    assert row["optimizer"] == "muon"  # the POE default it ran with (the defaults' optimizer changed over time)
+    # the POE defaults it ran with (they changed over time); the overrides win over them
+    assert (row["optimizer"], row["batch_size"], row["iterations"]) == ("muon", 4, 2)
     assert row["jax_devices"] == 1  # the fresh process sees this one's devices (XLA_FLAGS unset here)
     assert row["process_seconds"] > row["seconds"] > 0  # the launch and the imports come first
     assert row["process_cpu_seconds"] > 0.5  # at least the imports and a compile

@@ -29,10 +29,11 @@ time and the environment steps at the first validation that reached it.
 - Both Brax learners run on :func:`~mbptt_mjx.baselines.brax_env.wrap_for_training`
   (fresh food pile every episode) on one device (``max_devices_per_host=1``).
 - Our BPTT: :func:`mbptt_mjx.learn.fit.fit` with the organism's tuned POE
-  defaults (:func:`mbptt_mjx.experiments.organism.default_train_config`: batch
-  300, Adam 1e-2 cosine over 10,000 iterations, clip 1, divergence guard
-  0.5, whose monitor passes count as training), validated every
-  ``bptt_eval_every`` iterations instead of 250 for the time resolution.
+  defaults (:func:`mbptt_mjx.experiments.organism.default_train_config`: its
+  optimiser, batch and cosine schedule, clip 1, divergence guard 0.5, whose
+  monitor passes count as training; the result's ``settings`` record them),
+  validated every ``bptt_eval_every`` iterations instead of 250 for the time
+  resolution.
 """
 
 from __future__ import annotations

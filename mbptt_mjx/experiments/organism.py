@@ -79,15 +79,16 @@ def default_train_config(cfg: OrganismConfig):
     A peak lr of 1e-2 with cosine decay and global-norm clipping at 1 learns
     about 3x faster than the thesis's constant 1e-3; at that rate a seed
     sometimes falls into a worse basin, which the divergence guard
-    (rollback 0.5) repairs. POE trains 10,000 iterations at batch 300 with
-    muon (orthogonalised momentum for the weight matrices, Adam for the
-    biases): over 10 seeds it ends about 0.2 higher than Adam at the same
-    settings and reaches 23.88 in about half the iterations. Fixed food is
-    easy (Adam reaches the bound within a few hundred iterations).
-    """
+    (rollback 0.5) repairs. POE trains with muon (orthogonalised momentum for
+    the weight matrices, Adam for the biases), 24,000 iterations at batch
+    200: over 10 seeds muon ends about 0.2 higher than Adam at the same
+    settings and reaches 23.88 in about half the iterations, and this
+    longer schedule at the smaller batch ends a further 0.07 higher than
+    10,000 iterations at batch 300, for 1.4x the time. Fixed food is easy
+    (Adam reaches the bound within a few hundred iterations)."""
     from mbptt_mjx.learn.train import TrainConfig
 
     common = dict(lr=1e-2, schedule="cosine", grad_clip=1.0, eval_every=250, val_episodes=10_000, rollback=0.5)
     if cfg.task.task == "fixed":
         return TrainConfig(iterations=1000, batch_size=100, **common)
-    return TrainConfig(iterations=10_000, batch_size=300, optimizer="muon", **common)
+    return TrainConfig(iterations=24_000, batch_size=200, optimizer="muon", **common)
