@@ -116,18 +116,35 @@ def bptt_config(task: str):
     return OrganismConfig(task=OrganismTaskConfig(task=task), memory="none" if task == "fixed" else "mgu")
 
 
+def bptt_train_config(task: str):
+    """The TrainConfig of our BPTT beside the baselines: the organism's tuned defaults for `task`,
+    fewer iterations, validated every BPTT_EVAL_EVERY iterations, no divergence guard."""
+    from mbptt_mjx.experiments.organism import default_train_config
+
+    return dataclasses.replace(default_train_config(bptt_config(task)), iterations=BPTT_ITERATIONS[task],
+                               eval_every=BPTT_EVAL_EVERY, rollback=None)
+
+
+def bptt_is_stale(recorded: dict, task: str) -> bool:
+    """True when a bptt_<task>.json was trained with settings other than today's defaults give."""
+    tc = bptt_train_config(task)
+    now = {"iterations": tc.iterations, "eval_every": tc.eval_every, "batch_size": tc.batch_size, "lr": tc.lr,
+           "optimizer": tc.optimizer}
+    # files written before "optimizer" was recorded ran with Adam, the default of their day
+    return any(recorded.get(k, "adam" if k == "optimizer" else None) != v for k, v in now.items())
+
+
 def run_bptt(task: str) -> dict:
-    """Our BPTT on `task` (the organism's tuned defaults, fewer iterations, 1 seed), validated
-    every 50 iterations on the same fixed set the baselines are scored on."""
+    """Our BPTT on `task` (:func:`bptt_train_config`, 1 seed), validated on the same fixed set
+    the baselines are scored on."""
     import jax
     import numpy as np
 
-    from mbptt_mjx.experiments.organism import default_train_config, make_env
+    from mbptt_mjx.experiments.organism import make_env
     from mbptt_mjx.learn.train import make_train
 
     cfg = bptt_config(task)
-    tc = dataclasses.replace(default_train_config(cfg), iterations=BPTT_ITERATIONS[task],
-                             eval_every=BPTT_EVAL_EVERY, rollback=None)
+    tc = bptt_train_config(task)
     train = make_train(make_env(cfg), cfg.actor, tc)
     ts = train.init([0])
     val = train.validation_states()
@@ -244,7 +261,7 @@ def main(argv: list[str] | None = None) -> int:
 
     for task in ("fixed", "poe"):
         path = OUT / f"bptt_{task}.json"
-        stale = not path.exists() or json.loads(path.read_text()).get("eval_every") != BPTT_EVAL_EVERY
+        stale = not path.exists() or bptt_is_stale(json.loads(path.read_text()), task)
         if stale and not args.plots_only:
             atomic_write_json(path, run_bptt(task))
         if path.exists():
