@@ -218,14 +218,18 @@ def log(msg: str) -> None:
 
 
 def machine_info() -> dict:
-    """What the run ran on, for metrics.json: JAX's first device, its count, the host's CPUs."""
+    """What the run ran on, for metrics.json: JAX's first device, its count, the host's CPUs and their
+    vector extension."""
     import platform
 
     import jax
 
+    from mbptt_mjx.bench import cpu_vector_isa
+
     dev = jax.devices()[0]
     return {"device": dev.device_kind, "platform": dev.platform, "device_count": jax.device_count(),
-            "cpu_count": os.cpu_count(), "processor": platform.machine(), "jax": jax.__version__}
+            "cpu_count": os.cpu_count(), "processor": platform.machine(), "vector_isa": cpu_vector_isa(),
+            "jax": jax.__version__}
 
 
 def metrics_from_history(hist: Any) -> dict:
