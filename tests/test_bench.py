@@ -86,7 +86,8 @@ def test_a_time_to_target_row_of_a_fresh_process_names_its_cache_and_counts_from
                                                               "val_episodes": 8, "memory_nodes": 2},
                                        compile_cache=str(tmp_path / "c"), label="cold")
     assert row["compile_cache"] == "cold" and row["iteration"] == 1
-    assert row["optimizer"] == "muon"  # the POE default it ran with (the defaults' optimizer changed over time)
+    # the POE defaults it ran with (they changed over time); the overrides win over them
+    assert (row["optimizer"], row["batch_size"], row["iterations"]) == ("muon", 4, 2)
     assert row["jax_devices"] == 1  # the fresh process sees this one's devices (XLA_FLAGS unset here)
     assert row["process_seconds"] > row["seconds"] > 0  # the launch and the imports come first
     assert row["process_cpu_seconds"] > 0.5  # at least the imports and a compile
@@ -176,3 +177,16 @@ def test_the_bench_scripts_compile_only_rows_fill_the_cache_that_a_timed_run_the
         script.main(["--only", "bicycle", "--bicycle-compile-only"])
     assert e.value.code == 2 and "--bicycle-compile-only keeps the compiled programs in --compile-cache DIR" \
         in capsys.readouterr().err
+
+
+def test_cpu_timings_name_the_widest_vector_extension_of_the_host():
+    # two hosts that both read "AMD EPYC, 2 cores" trained 2.7x apart: the rows must tell them apart
+    epyc = "processor\t: 0\nmodel name\t: AMD EPYC\nflags\t\t: fpu sse2 avx avx2 fma {}\n"
+    assert bench.cpu_vector_isa(epyc.format("avx512f avx512bw")) == "avx512"
+    assert bench.cpu_vector_isa(epyc.format("")) == "avx2"
+    assert bench.cpu_vector_isa("processor\t: 0\nFeatures\t: fp asimd evtstrm\n") == "neon"
+    assert bench.cpu_vector_isa("processor\t: 0\nflags\t\t: fpu sse2\n") is None
+    assert bench.cpu_vector_isa("") is None
+    name = bench.device_name()  # this host: the CPU (CI has no GPU)
+    isa = bench.cpu_vector_isa()
+    assert name.startswith("cpu (") and (isa is None or name.endswith(f", {isa})"))
