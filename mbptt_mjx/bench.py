@@ -31,35 +31,18 @@ from typing import Any, Callable, Sequence
 SYSTEMS = ("organism", "bicycle")
 
 
-def cpu_vector_isa(cpuinfo: str | None = None) -> str | None:
-    """The widest SIMD extension XLA's CPU backend can use here ("avx512", "avx2", "avx", "neon"),
-    from /proc/cpuinfo's flags (or the text given); None where they cannot be read. Two hosts that
-    both call themselves "AMD EPYC, 2 cores" ran the same organism sweep 2.7x apart, the slower
-    one without AVX-512 (the faster one's flags were not recorded; docs/organism.md), so every CPU
-    timing names it."""
-    if cpuinfo is None:
-        try:
-            with open("/proc/cpuinfo") as f:
-                cpuinfo = f.read()
-        except OSError:
-            return None
-    flags = next((set(line.split(":", 1)[1].split()) for line in cpuinfo.splitlines()
-                  if line.startswith(("flags", "Features"))), set())
-    for isa, flag in (("avx512", "avx512f"), ("avx2", "avx2"), ("avx", "avx"), ("neon", "asimd")):
-        if flag in flags:
-            return isa
-    return None
-
-
 def device_name() -> str:
     """The device a measurement ran on: the GPU's kind, or the CPU's cores, architecture and
-    vector extension (:func:`cpu_vector_isa`), e.g. "cpu (2 cores, x86_64, avx2)"."""
+    vector extension (:func:`mbptt_mjx.host.cpu_vector_isa`), e.g. "cpu (2 cores, x86_64, avx2)"."""
     import jax
+
+    from mbptt_mjx.host import cpu_vector_isa
 
     d = jax.devices()[0]
     if d.platform == "cpu":
         isa = cpu_vector_isa()
-        return f"cpu ({os.cpu_count()} cores, {platform.processor() or platform.machine()}" + (f", {isa})" if isa else ")")
+        arch = platform.processor() or platform.machine()
+        return f"cpu ({os.cpu_count()} cores, {arch}" + (f", {isa})" if isa else ")")
     return f"{d.platform} ({d.device_kind})"
 
 

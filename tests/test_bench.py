@@ -3,6 +3,7 @@
 import pytest
 
 from mbptt_mjx import bench
+from mbptt_mjx.host import cpu_vector_isa
 from mbptt_mjx.bodies.point_mass_mjx import MJXPointMassBody
 
 KEYS = {"system", "body", "batch", "steps", "device", "control_steps_per_s_forward", "control_steps_per_s_grad",
@@ -182,11 +183,11 @@ def test_the_bench_scripts_compile_only_rows_fill_the_cache_that_a_timed_run_the
 def test_cpu_timings_name_the_widest_vector_extension_of_the_host():
     # two hosts that both read "AMD EPYC, 2 cores" trained 2.7x apart: the rows must tell them apart
     epyc = "processor\t: 0\nmodel name\t: AMD EPYC\nflags\t\t: fpu sse2 avx avx2 fma {}\n"
-    assert bench.cpu_vector_isa(epyc.format("avx512f avx512bw")) == "avx512"
-    assert bench.cpu_vector_isa(epyc.format("")) == "avx2"
-    assert bench.cpu_vector_isa("processor\t: 0\nFeatures\t: fp asimd evtstrm\n") == "neon"
-    assert bench.cpu_vector_isa("processor\t: 0\nflags\t\t: fpu sse2\n") is None
-    assert bench.cpu_vector_isa("") is None
+    assert cpu_vector_isa(epyc.format("avx512f avx512bw")) == "avx512"
+    assert cpu_vector_isa(epyc.format("")) == "avx2"
+    assert cpu_vector_isa("processor\t: 0\nFeatures\t: fp asimd evtstrm\n") == "neon"
+    assert cpu_vector_isa("processor\t: 0\nflags\t\t: fpu sse2\n") is None
+    assert cpu_vector_isa("") is None
     name = bench.device_name()  # this host: the CPU (CI has no GPU)
-    isa = bench.cpu_vector_isa()
+    isa = cpu_vector_isa()
     assert name.startswith("cpu (") and (isa is None or name.endswith(f", {isa})"))

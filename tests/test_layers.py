@@ -50,7 +50,7 @@ RULES = {  # layer -> project modules it may import (besides itself)
     "tasks": ("env", "bodies"),
     "learn": ("env", "policy", "checkpoint"),  # a file format, not a task
     "baselines": ("env", "memory", "maze", "tasks", "bodies", "experiments", "policy", "learn", "checkpoint",
-                  "run_folder"),  # adapters of the envs, scored by our evaluations; never a command
+                  "run_folder", "host"),  # adapters of the envs, scored by our evaluations; never a command
 }
 EXTRAS = ("gymnasium", "stable_baselines3", "torch",  # the optional extra `baselines`
           "brax", "flax")  # the optional extra `brax`

@@ -127,7 +127,7 @@ def machine() -> dict[str, Any]:
             cpu = next((line.split(":", 1)[1].strip() for line in f if line.startswith("model name")), cpu)
     except OSError:
         pass
-    from mbptt_mjx.bench import cpu_vector_isa
+    from mbptt_mjx.host import cpu_vector_isa
 
     affinity = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else None
     return {"device": "cpu", "cpu": cpu, "cpu_count": os.cpu_count(), "cpus_usable": affinity,

@@ -224,7 +224,7 @@ def machine_info() -> dict:
 
     import jax
 
-    from mbptt_mjx.bench import cpu_vector_isa
+    from mbptt_mjx.host import cpu_vector_isa
 
     dev = jax.devices()[0]
     return {"device": dev.device_kind, "platform": dev.platform, "device_count": jax.device_count(),
