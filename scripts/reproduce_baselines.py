@@ -125,13 +125,17 @@ def bptt_train_config(task: str):
                                eval_every=BPTT_EVAL_EVERY, rollback=None)
 
 
+def bptt_settings(task: str) -> dict:
+    """The settings of :func:`bptt_train_config` a bptt_<task>.json records, and is rerun when they move."""
+    tc = bptt_train_config(task)
+    return {"iterations": tc.iterations, "eval_every": tc.eval_every, "batch_size": tc.batch_size, "lr": tc.lr,
+            "optimizer": tc.optimizer}
+
+
 def bptt_is_stale(recorded: dict, task: str) -> bool:
     """True when a bptt_<task>.json was trained with settings other than today's defaults give."""
-    tc = bptt_train_config(task)
-    now = {"iterations": tc.iterations, "eval_every": tc.eval_every, "batch_size": tc.batch_size, "lr": tc.lr,
-           "optimizer": tc.optimizer}
     # files written before "optimizer" was recorded ran with Adam, the default of their day
-    return any(recorded.get(k, "adam" if k == "optimizer" else None) != v for k, v in now.items())
+    return any(recorded.get(k, "adam" if k == "optimizer" else None) != v for k, v in bptt_settings(task).items())
 
 
 def run_bptt(task: str) -> dict:
@@ -160,9 +164,8 @@ def run_bptt(task: str) -> dict:
         wall.append(train_s)
     from mbptt_mjx.baselines.sb3 import machine
 
-    return {"task": task, "memory": cfg.memory, "iterations": tc.iterations, "eval_every": tc.eval_every,
-            "batch_size": tc.batch_size,
-            "lr": tc.lr, "optimizer": tc.optimizer, "curve": {"env_steps": steps, "value": values, "wall_s": wall},
+    return {"task": task, "memory": cfg.memory, **bptt_settings(task),
+            "curve": {"env_steps": steps, "value": values, "wall_s": wall},
             "final": values[-1], "machine": machine(),
             "note": "1 seed, the organism's tuned BPTT defaults (docs/organism.md), no divergence guard; "
                     "wall_s includes the first chunk's compile"}

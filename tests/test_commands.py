@@ -311,9 +311,9 @@ def test_the_baselines_script_gives_every_agent_of_an_env_one_budget_and_filters
     path.write_text(json.dumps({"config": {"timesteps": lr_cfg.timesteps, "seeds": 1, "lr": lr_cfg.lr}}))
     assert script.is_done(lr_cfg, path)
     # our BPTT beside them is rerun when the organism's defaults moved (the batch, the optimizer), not otherwise
-    tc = script.bptt_train_config("poe")
-    now = {"iterations": tc.iterations, "eval_every": tc.eval_every, "batch_size": tc.batch_size, "lr": tc.lr,
-           "optimizer": tc.optimizer}
+    tc, now = script.bptt_train_config("poe"), script.bptt_settings("poe")
+    assert now == {"iterations": tc.iterations, "eval_every": tc.eval_every, "batch_size": tc.batch_size,
+                   "lr": tc.lr, "optimizer": tc.optimizer}
     assert not script.bptt_is_stale(now, "poe")
     assert script.bptt_is_stale({**now, "batch_size": tc.batch_size + 100}, "poe")
     assert script.bptt_is_stale({k: v for k, v in now.items() if k != "optimizer"}, "poe")  # Adam's, then
