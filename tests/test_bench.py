@@ -3,8 +3,8 @@
 import pytest
 
 from mbptt_mjx import bench
-from mbptt_mjx.host import cpu_vector_isa
 from mbptt_mjx.bodies.point_mass_mjx import MJXPointMassBody
+from mbptt_mjx.host import cpu_model, cpu_vector_isa
 
 KEYS = {"system", "body", "batch", "steps", "device", "control_steps_per_s_forward", "control_steps_per_s_grad",
         "grad_over_forward", "remat", "microbatch", "substeps", "physics_steps_per_s_forward", "physics_steps_per_s_grad"}
@@ -188,6 +188,7 @@ def test_cpu_timings_name_the_widest_vector_extension_of_the_host():
     assert cpu_vector_isa("processor\t: 0\nFeatures\t: fp asimd evtstrm\n") == "neon"
     assert cpu_vector_isa("processor\t: 0\nflags\t\t: fpu sse2\n") is None
     assert cpu_vector_isa("") is None
+    assert cpu_model(epyc.format("")) == "AMD EPYC" and cpu_model("flags\t: avx\n") is None
     name = bench.device_name()  # this host: the CPU (CI has no GPU)
     isa = cpu_vector_isa()
     assert name.startswith("cpu (") and (isa is None or name.endswith(f", {isa})"))

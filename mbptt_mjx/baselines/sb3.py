@@ -121,14 +121,9 @@ def make_evaluator(cfg: BaselineConfig) -> tuple[Callable[[Any], tuple[float, di
 
 
 def machine() -> dict[str, Any]:
-    cpu = platform.processor() or platform.machine()
-    try:
-        with open("/proc/cpuinfo") as f:
-            cpu = next((line.split(":", 1)[1].strip() for line in f if line.startswith("model name")), cpu)
-    except OSError:
-        pass
-    from mbptt_mjx.host import cpu_vector_isa
+    from mbptt_mjx.host import cpu_model, cpu_vector_isa
 
+    cpu = cpu_model() or platform.processor() or platform.machine()
     affinity = len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else None
     return {"device": "cpu", "cpu": cpu, "cpu_count": os.cpu_count(), "cpus_usable": affinity,
             "vector_isa": cpu_vector_isa(), "python": platform.python_version()}
