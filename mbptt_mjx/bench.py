@@ -9,12 +9,12 @@ the best of a few repeats (:func:`best_seconds`), each ending in
 
     system, body, batch, steps, device,
     control_steps_per_s_forward, control_steps_per_s_grad, grad_over_forward, remat, microbatch,
-    substeps, physics_steps_per_s_forward, physics_steps_per_s_grad   (MJX bodies: mjx.step calls/s)
+    unroll, substeps, physics_steps_per_s_forward, physics_steps_per_s_grad   (MJX bodies: mjx.step calls/s)
 
 (`substeps` and the physics rates are None for an analytic body; `remat`: whether
 the gradient recomputed each control step; `microbatch`: the trajectories per part
 when the gradient was summed over parts of the batch, as TrainConfig.microbatch does,
-else None.)
+else None; `unroll`: control steps per iteration of the rollout's loop.)
 :func:`time_to_target` times one seed of organism training from nothing to a
 validation reward; :func:`startup` the first chunk with and without the
 ahead-of-time compile; :func:`maze_table` times the full tabular table 3.2.
@@ -86,11 +86,12 @@ def _body_of(env: Any) -> Any:
 
 def throughput(system: str, body: str, batch: int, *, steps: int | None = None, device: str | None = None,
                min_time: float = 1.0, max_repeats: int = 10, seed: int = 0, remat: bool = False,
-               microbatch: int | None = None, compile_only: bool = False) -> dict:
+               microbatch: int | None = None, unroll: int = 1, compile_only: bool = False) -> dict:
     """One benchmark row (see the module docstring) for `system`'s default experiment on `body`;
     `remat`: the gradient recomputes each control step (`rollout`'s `remat`); `microbatch`: the
     gradient is summed over parts of this many trajectories (`learn.train.sum_over_microbatches`,
-    the trainer's TrainConfig.microbatch); the forward pass is always the whole batch at once.
+    the trainer's TrainConfig.microbatch); the forward pass is always the whole batch at once;
+    `unroll`: control steps per iteration of the rollout's loop (TrainConfig.unroll), both passes.
 
     `compile_only`: compile the row's two programs and run neither (the row then has
     ``compiled_only`` and the compile seconds instead of throughputs): with JAX's persistent
@@ -119,7 +120,8 @@ def throughput(system: str, body: str, batch: int, *, steps: int | None = None, 
         return apply_actor(actor, p, obs)
 
     def mean_return(p, s):  # over the whole batch; a part's share when given a part of it
-        _, traj = jax.vmap(lambda s0: rollout(env, policy, p, s0, horizon, remat=remat))(s)
+        _, traj = jax.vmap(lambda s0: rollout(env, policy, p, s0, horizon, remat=remat,
+                                                                unroll=unroll))(s)
         return jnp.sum(episode_return(traj)) / batch
 
     forward = jax.jit(mean_return)
@@ -131,7 +133,7 @@ def throughput(system: str, body: str, batch: int, *, steps: int | None = None, 
             fn.lower(params, states).compile()
             seconds[name] = time.perf_counter() - t0
         return {"system": system, "body": body, "batch": batch, "steps": horizon,
-                "device": device or device_name(), "remat": remat, "microbatch": microbatch,
+                "device": device or device_name(), "remat": remat, "microbatch": microbatch, "unroll": unroll,
                 "compiled_only": True, "compile_s_forward": seconds["forward"], "compile_s_grad": seconds["grad"]}
     jax.block_until_ready(forward(params, states))  # compile + warm up
     jax.block_until_ready(grad(params, states))
@@ -146,6 +148,7 @@ def throughput(system: str, body: str, batch: int, *, steps: int | None = None, 
         "grad_over_forward": t_grad / t_fwd,
         "remat": remat,
         "microbatch": microbatch,
+        "unroll": unroll,
         "substeps": substeps,
         "physics_steps_per_s_forward": None if substeps is None else n / t_fwd * substeps,
         "physics_steps_per_s_grad": None if substeps is None else n / t_grad * substeps,

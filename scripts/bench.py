@@ -6,7 +6,8 @@ Sections (``--only a,b``; default all that the machine allows):
 * ``organism``: control steps/s forward and with gradients, analytic and MJX
   bodies, at several batch sizes (`mbptt_mjx.bench.throughput`; ``--organism-remat``:
   the gradient recomputes each control step; ``--organism-microbatch N``: it is summed
-  over parts of N trajectories, as the trainer's ``--microbatch`` does);
+  over parts of N trajectories, as the trainer's ``--microbatch`` does; ``--organism-unroll K``:
+  K control steps per loop iteration, as the trainer's ``--unroll``);
 * ``mgu_backward``: the analytic organism's forward and gradient time with the MGU's
   written-out backward (the default) against JAX's own derivative of the same
   formula, alternated in one process (`mbptt_mjx.bench.mgu_backward_ab`; at ``--batches``);
@@ -47,6 +48,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import shlex
 import sys
 import time
@@ -91,6 +93,9 @@ def main(argv: list[str] | None = None) -> int:
                    help="bicycle rows: the gradient recomputes each control step (rollout's remat)")
     p.add_argument("--organism-remat", action="store_true",
                    help="organism rows: the gradient recomputes each control step (rollout's remat)")
+    p.add_argument("--organism-unroll", type=positive_int, default=1, metavar="K",
+                   help="organism rows: K control steps per iteration of the rollout's loop (the trainer's "
+                        "--unroll)")
     p.add_argument("--organism-microbatch", type=positive_int, default=None, metavar="N",
                    help="organism rows: the gradient is summed over parts of N trajectories (the trainer's "
                         "--microbatch; N divides each batch)")
@@ -117,7 +122,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--bicycle-compile-only", action="store_true",
                    help="bicycle rows: compile each row's forward and gradient programs into --compile-cache "
                         "and time nothing (each row gives its compile seconds): several such processes, one "
-                        "row each, fill the cache side by side on a GPU machine's CPU cores; a later run of "
+                        "row each, fill the cache side by side on a GPU machine's CPU cores (none preallocates "
+                        "the GPU's memory: XLA_PYTHON_CLIENT_PREALLOCATE=false unless set); a later run of "
                         "the same rows loads the programs and times them alone")
     p.add_argument("--breakdown-iterations", type=int, default=1500, help="breakdown: iterations of the run")
     p.add_argument("--maze-trials", type=int, default=10)
@@ -135,6 +141,10 @@ def main(argv: list[str] | None = None) -> int:
         p.error(f"unknown section(s) {bad}; choose from {SECTIONS}")
     if args.bicycle_compile_only and not args.compile_cache:
         p.error("--bicycle-compile-only keeps the compiled programs in --compile-cache DIR: name the folder")
+    if args.bicycle_compile_only:
+        # compile-only processes run side by side and allocate nothing for the rides: none may take
+        # JAX's default 75% of a GPU's memory (six on one H100 did, and three aborted at start)
+        os.environ.setdefault("XLA_PYTHON_CLIENT_PREALLOCATE", "false")
     modes = [m for m in (args.ttt_cache or "").split(",") if m]
     if set(modes) - {"cold", "warm", "off"}:
         p.error(f"--ttt-cache: modes are cold, warm and off, got {args.ttt_cache!r}")
@@ -162,7 +172,8 @@ def main(argv: list[str] | None = None) -> int:
             result["compile_cache"] = str(compile_cache.enable(args.compile_cache))
     if "organism" in only:
         result["organism"] = bench.bench_rows("organism", args.bodies.split(","), args.batches,
-                                              remat=args.organism_remat, microbatch=args.organism_microbatch)
+                                              remat=args.organism_remat, microbatch=args.organism_microbatch,
+                                              unroll=args.organism_unroll)
         checkpoint_partial()
     if "mgu_backward" in only:
         result["mgu_backward"] = bench.mgu_backward_ab(args.batches)

@@ -7,7 +7,7 @@ from mbptt_mjx.bodies.point_mass_mjx import MJXPointMassBody
 from mbptt_mjx.host import cpu_model, cpu_vector_isa
 
 KEYS = {"system", "body", "batch", "steps", "device", "control_steps_per_s_forward", "control_steps_per_s_grad",
-        "grad_over_forward", "remat", "microbatch", "substeps", "physics_steps_per_s_forward", "physics_steps_per_s_grad"}
+        "grad_over_forward", "remat", "microbatch", "unroll", "substeps", "physics_steps_per_s_forward", "physics_steps_per_s_grad"}
 
 
 def test_bench_rows_report_both_organism_bodies(monkeypatch):
@@ -144,11 +144,13 @@ def test_the_bench_scripts_compile_cache_keeps_the_rows_programs_and_is_named(tm
     assert "compile_cache" not in json.loads(out.read_text())
 
 
-def test_the_bench_scripts_compile_only_rows_fill_the_cache_that_a_timed_run_then_loads(tmp_path, capsys):
+def test_the_bench_scripts_compile_only_rows_fill_the_cache_that_a_timed_run_then_loads(tmp_path, capsys, monkeypatch):
     """`scripts/bench.py --bicycle-compile-only` compiles each bicycle row's programs into the cache
-    and times nothing; a timed run of the same rows then compiles nothing new (the cache holds no
-    more entries after it: the same programs were found), and the option without a cache is refused
-    naming what is missing."""
+    and times nothing, without preallocating a GPU's memory (processes run side by side); a timed
+    run of the same rows then compiles nothing new (the cache holds no more entries after it: the
+    same programs were found), and the option without a cache is refused naming what is missing."""
+    import os
+
     import importlib.util
     import json
     from pathlib import Path
@@ -161,8 +163,10 @@ def test_the_bench_scripts_compile_only_rows_fill_the_cache_that_a_timed_run_the
     folder, out = tmp_path / "cache", tmp_path / "rows.json"
     args = ["--only", "bicycle", "--bicycle-bodies", "analytic", "--bicycle-batches", "2", "--bicycle-steps", "4",
             "--compile-cache", str(folder), "--out", str(out)]
+    monkeypatch.delenv("XLA_PYTHON_CLIENT_PREALLOCATE", raising=False)
     try:
         assert script.main(args + ["--bicycle-compile-only"]) == 0
+        assert os.environ["XLA_PYTHON_CLIENT_PREALLOCATE"] == "false"
         (row,) = json.loads(out.read_text())["bicycle"]
         assert row["compiled_only"] and row["compile_s_grad"] > 0 and "grad_over_forward" not in row
         kept = sorted(p.name for p in folder.iterdir())

@@ -260,6 +260,34 @@ def test_the_train_configs_remat_reaches_the_training_rollout(mgu):
     assert counts[0] == 0 and counts[1] > 0
 
 
+def test_unroll_gives_the_same_update_and_reaches_the_loop(mgu):
+    """TrainConfig(unroll=k) runs k control steps per iteration of the rollout's scan: the
+    update (parameters, optimiser moments, mean return) is the plain one to float64 rounding,
+    with and without truncation (k need not divide the window), the traced update's scan
+    really carries unroll=k (catches the field ignored), and k = 0 is refused by name."""
+    from mbptt_mjx.learn.config import TrainConfig
+    from mbptt_mjx.learn.train import make_train
+
+    env = mgu[0]
+    flat = lambda t: np.asarray(jax.flatten_util.ravel_pytree(t)[0])  # noqa: E731
+    for truncate in (None, 3):
+        results = {}
+        for k in (1, 2):
+            train = make_train(env, ActorConfig(hidden=(4,)), TrainConfig(batch_size=2, lr=0.1, unroll=k,
+                                                                          truncate=truncate),
+                               horizon=6, devices=1)
+            ts0 = train.init_one(jax.random.key(0))
+            assert ("unroll=2" in str(jax.make_jaxpr(train.update)(ts0))) == (k == 2)
+            ts, mean = jax.jit(train.update)(ts0)
+            results[k] = (flat(ts.params), flat(ts.opt_state), float(mean))
+        assert np.abs(results[1][0] - flat(ts0.params)).max() > 1e-3  # the update moved the parameters
+        np.testing.assert_allclose(results[2][0], results[1][0], rtol=1e-10, atol=1e-12)
+        np.testing.assert_allclose(results[2][1], results[1][1], rtol=1e-10, atol=1e-12)
+        assert results[2][2] == pytest.approx(results[1][2], rel=1e-12)
+    with pytest.raises(ValueError, match="unroll must be a positive integer, got 0"):
+        TrainConfig(unroll=0)
+
+
 def test_microbatches_give_the_whole_batchs_update(mgu):
     """TrainConfig(microbatch=k) sums the gradient over batch/k microbatches in a scan: the update
     (parameters, optimiser moments, mean return, next key) of three microbatches is the whole batch's

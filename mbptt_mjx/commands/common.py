@@ -76,7 +76,8 @@ def start_compile_cache(args: argparse.Namespace) -> Path | None:
 
 # the TrainConfig fields every `train` command offers (name, type, choices and help: the field's)
 TRAIN_OPTIONS = ("iterations", "batch_size", "lr", "optimizer", "schedule", "warmup", "grad_clip",
-                 "sampling", "rollback", "monitor_episodes", "eval_every", "val_episodes", "microbatch", "remat")
+                 "sampling", "rollback", "monitor_episodes", "eval_every", "val_episodes", "microbatch", "remat",
+                 "unroll")
 
 
 def train_config(args: argparse.Namespace, defaults: Any) -> Any:

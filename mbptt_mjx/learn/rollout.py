@@ -28,6 +28,7 @@ def rollout(
     record: bool = False,
     truncate: int | None = None,
     remat: bool = False,
+    unroll: int = 1,
 ) -> tuple[State, Trajectory]:
     """Run one episode of `horizon` control steps from `state` (unbatched).
 
@@ -35,7 +36,9 @@ def rollout(
     the forward pass is unchanged). `remat` recomputes each control step's
     internals in the backward pass (`jax.checkpoint`): the gradient then keeps
     only the State between steps, not every step's intermediates (an MJX
-    body's are a thousand times larger), for about one more forward pass. With
+    body's are a thousand times larger), for about one more forward pass.
+    `unroll=k` runs k control steps per iteration of the loop (`jax.lax.scan`'s
+    unroll): the same steps, fewer loop iterations, a larger program. With
     `record` the trajectory holds every State after each step.
     """
 
@@ -46,12 +49,12 @@ def rollout(
     if remat:
         step = jax.checkpoint(step)
     if truncate is None or truncate >= horizon:
-        return jax.lax.scan(step, state, None, length=horizon)
+        return jax.lax.scan(step, state, None, length=horizon, unroll=unroll)
     if horizon % truncate:
         raise ValueError(f"horizon {horizon} must be a multiple of the truncation window {truncate}")
 
     def window(s: State, _):
-        s, traj = jax.lax.scan(step, jax.lax.stop_gradient(s), None, length=truncate)
+        s, traj = jax.lax.scan(step, jax.lax.stop_gradient(s), None, length=truncate, unroll=unroll)
         return s, traj
 
     final, traj = jax.lax.scan(window, state, None, length=horizon // truncate)

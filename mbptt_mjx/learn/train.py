@@ -217,7 +217,8 @@ def make_train(env: Env, actor: ActorConfig, cfg: TrainConfig, horizon: int | No
 
     def returns(params: Any, states: State) -> tuple[jax.Array, jax.Array]:
         def one(s):
-            _, traj = rollout(env, policy, params, s, horizon, truncate=cfg.truncate, remat=cfg.remat)
+            _, traj = rollout(env, policy, params, s, horizon, truncate=cfg.truncate, remat=cfg.remat,
+                              unroll=cfg.unroll)
             return episode_return(traj), survival(traj)
 
         return jax.vmap(one)(states)
