@@ -64,8 +64,12 @@ def organism_table(rel: str) -> str:
 
 
 # first file first: bench_gpu_h100.json also holds MJX rows of the earlier body (velocity servo, 2 substeps);
-# bench_cpu_organism_2cores*.json (2026-12-22, the written-out MGU backward) replace bench_cpu.json's organism rows
-THROUGHPUT_FILES = ["bench/bench_cpu_organism_2cores.json", "bench/bench_cpu_organism_2cores_microbatch250.json",
+# bench_cpu_organism_2cores*.json (2026-12-22, the written-out MGU backward) replace bench_cpu.json's organism rows,
+# organism_h100_levers/ (2026-12-22, the same code on one H100) bench_gpu_h100.json's
+THROUGHPUT_FILES = ["bench/organism_h100_levers/organism_h100_unroll1.json",
+                    "bench/organism_h100_levers/organism_h100_unroll30.json",
+                    "bench/bicycle_mjx_h100/remat.json", "bench/bicycle_mjx_h100/remat_10000.json",
+                    "bench/bench_cpu_organism_2cores.json", "bench/bench_cpu_organism_2cores_microbatch250.json",
                     "bench/bench_cpu.json", "bench/bench_bicycle_mjx_cpu.json", "bench/bench_gpu_h100_mjx.json", "bench/bench_gpu_h100.json",
                     "bench/bicycle_mjx_h200/remat.json", "bench/bicycle_mjx_h200/plain.json"]
 
@@ -79,7 +83,8 @@ def throughput_table() -> str:
         for r in d.get("organism", []) + d.get("bicycle", []):
             if "skipped" in r or r.get("compiled_only"):  # did not fit the device's memory; timed nothing
                 continue
-            key = (r["system"], r["body"], r["batch"], machine(r["device"]), bool(r.get("remat")), r.get("microbatch"))
+            key = (r["system"], r["body"], r["batch"], machine(r["device"]), bool(r.get("remat")), r.get("microbatch"),
+                   r.get("unroll", 1))
             if key in seen:  # the first file that has a row wins (the newer, dedicated run)
                 continue
             seen.add(key)
@@ -87,12 +92,15 @@ def throughput_table() -> str:
             grad = "remat" if r.get("remat") else "stored"
             if r.get("microbatch"):
                 grad += f", parts of {r['microbatch']:,}"
+            if r.get("unroll", 1) > 1:
+                grad += f", unroll {r['unroll']}"
             lines.append(f"| {r['system']} | {r['body']} | {r['batch']:,} | {r['steps']:,} | {machine(r['device'])} | "
                          f"{grad} | {r['control_steps_per_s_forward']:.2e} | {r['control_steps_per_s_grad']:.2e} | "
                          f"{r['grad_over_forward']:.2f} | {'' if phys is None else f'{phys:.2e}'} | `{rel}` |")
     lines += ["", "gradient: \"stored\" keeps every control step's intermediate values for the backward pass; "
                   "\"remat\" (`--bicycle-remat`, `--organism-remat`) recomputes each control step in the backward "
-                  "pass instead, so that large MJX batches fit."]
+                  "pass instead, so that large MJX batches fit; \"unroll K\" (`--organism-unroll`, the trainer's "
+                  "`--unroll`) runs K control steps per iteration of the rollout's loop."]
     return "\n".join(lines)
 
 
@@ -107,7 +115,9 @@ def time_to_target_table() -> str:
     for rel in ("bench/ttt_h200.json", "bench/ttt_h100.json", "bench/ttt_cpu_muon.json",
                 "bench/ttt_cpu_muon_batch200.json", "bench/ttt_h100_muon.json", "bench/ttt_h100_muon_batch1000.json",
                 "bench/ttt_h100_muon_batch3000.json", "bench/ttt_cpu_muon_200x24k.json",
-                "bench/ttt_cpu_2cores_200x24k.json", "bench/ttt_cpu_2cores_200x24k_round2.json"):
+                "bench/ttt_cpu_2cores_200x24k.json", "bench/ttt_cpu_2cores_200x24k_round2.json",
+                # the other GPU levers of that day (organism_h100_levers/): docs/organism.md
+                "bench/ttt_h100_200x24k.json", "bench/organism_h100_levers/ttt_h100_unroll30.json"):
         runs += [(r, rel) for r in _load(rel)["time_to_target"]]
     for r, rel in runs:
         o = r.get("overrides") or {}
