@@ -120,8 +120,7 @@ def throughput(system: str, body: str, batch: int, *, steps: int | None = None, 
         return apply_actor(actor, p, obs)
 
     def mean_return(p, s):  # over the whole batch; a part's share when given a part of it
-        _, traj = jax.vmap(lambda s0: rollout(env, policy, p, s0, horizon, remat=remat,
-                                                                unroll=unroll))(s)
+        _, traj = jax.vmap(lambda s0: rollout(env, policy, p, s0, horizon, remat=remat, unroll=unroll))(s)
         return jnp.sum(episode_return(traj)) / batch
 
     forward = jax.jit(mean_return)

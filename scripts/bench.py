@@ -139,9 +139,9 @@ def main(argv: list[str] | None = None) -> int:
     bad = [s for s in only if s not in SECTIONS]
     if bad:
         p.error(f"unknown section(s) {bad}; choose from {SECTIONS}")
-    if args.bicycle_compile_only and not args.compile_cache:
-        p.error("--bicycle-compile-only keeps the compiled programs in --compile-cache DIR: name the folder")
     if args.bicycle_compile_only:
+        if not args.compile_cache:
+            p.error("--bicycle-compile-only keeps the compiled programs in --compile-cache DIR: name the folder")
         # compile-only processes run side by side and allocate nothing for the rides: none may take
         # JAX's default 75% of a GPU's memory (six on one H100 did, and three aborted at start)
         os.environ.setdefault("XLA_PYTHON_CLIENT_PREALLOCATE", "false")

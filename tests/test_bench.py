@@ -149,10 +149,9 @@ def test_the_bench_scripts_compile_only_rows_fill_the_cache_that_a_timed_run_the
     and times nothing, without preallocating a GPU's memory (processes run side by side); a timed
     run of the same rows then compiles nothing new (the cache holds no more entries after it: the
     same programs were found), and the option without a cache is refused naming what is missing."""
-    import os
-
     import importlib.util
     import json
+    import os
     from pathlib import Path
 
     from mbptt_mjx import compile_cache
