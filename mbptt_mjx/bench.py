@@ -224,21 +224,26 @@ def bench_rows(system: str, bodies: Sequence[str], batches: Sequence[int], **kwa
 
 
 def time_to_target(target: float, body: str, max_seconds: float, overrides: dict | None = None,
-                   marks: dict | None = None) -> dict:
-    """Seconds from nothing (compile included) until one seed's validation reward >= target
-    (POE, MGU, the training defaults). `overrides`: TrainConfig / OrganismConfig fields
-    that replace the defaults. `marks` (a dict) gets `unix`: the wall-clock time at which
+                   marks: dict | None = None, seed: int = 0) -> dict:
+    """Seconds from nothing (compile included) until the validation reward of one seed (`seed`)
+    reaches target (POE, MGU, the training defaults). `overrides`: TrainConfig, OrganismConfig
+    and ActorConfig (the actor's) fields that replace the defaults. `marks` (a dict) gets `unix`: the wall-clock time at which
     the target was reached (:func:`time_to_target_process` measures from process start)."""
     import jax
 
     from mbptt_mjx.experiments.organism import OrganismConfig, default_train_config, make_env
     from mbptt_mjx.learn.fit import fit, stop_at
     from mbptt_mjx.learn.train import TrainConfig, make_train
+    from mbptt_mjx.policy import ActorConfig
 
     overrides = dict(overrides or {})
     train_names = {f.name for f in dataclasses.fields(TrainConfig)}
+    actor_names = {f.name for f in dataclasses.fields(ActorConfig)}
     t0 = time.perf_counter()
-    exp = OrganismConfig(body=body, **{k: v for k, v in overrides.items() if k not in train_names})
+    actor = dataclasses.replace(OrganismConfig().actor, **{k: tuple(v) if k == "hidden" else v
+                                                           for k, v in overrides.items() if k in actor_names})
+    exp = OrganismConfig(body=body, actor=actor,
+                         **{k: v for k, v in overrides.items() if k not in train_names | actor_names})
     cfg = default_train_config(exp)
     cfg = dataclasses.replace(cfg, eval_every=min(cfg.eval_every, 250))
     cfg = dataclasses.replace(cfg, **{k: v for k, v in overrides.items() if k in train_names})
@@ -256,10 +261,11 @@ def time_to_target(target: float, body: str, max_seconds: float, overrides: dict
                 marks["unix"] = time.time()
         return time.perf_counter() - t0 > max_seconds
 
-    fit(train, [0], progress=False, hooks=[watch, stop_at(target)], precompile=True)
-    return {"body": body, "target": target, "device": device_name(), "overrides": overrides,
+    fit(train, [seed], progress=False, hooks=[watch, stop_at(target)], precompile=True)
+    return {"body": body, "target": target, "seed": seed, "device": device_name(), "overrides": overrides,
             # the defaults changed over time (Adam, then muon; 300 x 10,000, then 200 x 24,000): say which ran
             "optimizer": cfg.optimizer, "batch_size": cfg.batch_size, "iterations": cfg.iterations,
+            "hidden": list(exp.actor.hidden), "memory_nodes": exp.memory_nodes,
             "jax_devices": jax.device_count(),  # the batch is split over all of them (learn.train)
             "seconds": reached.get("s"), "iteration": reached.get("it"),
             "gave_up_after_s": None if reached else best.get("elapsed_s"),
@@ -270,7 +276,7 @@ def time_to_target(target: float, body: str, max_seconds: float, overrides: dict
 
 
 def time_to_target_process(target: float, body: str, max_seconds: float, overrides: dict | None = None,
-                           compile_cache: str | None = None, label: str | None = None) -> dict:
+                           compile_cache: str | None = None, label: str | None = None, seed: int = 0) -> dict:
     """:func:`time_to_target` in a fresh Python process, so that nothing is compiled yet,
     with JAX's persistent compilation cache in the folder `compile_cache` (None: off;
     mbptt_mjx.compile_cache). The row adds `process_seconds`: from the launch of that
@@ -285,7 +291,7 @@ def time_to_target_process(target: float, body: str, max_seconds: float, overrid
     code = ("import json, sys, time; from mbptt_mjx import bench, compile_cache; "
             "compile_cache.enable(sys.argv[1] or None); "
             "marks = {}; row = bench.time_to_target(float(sys.argv[2]), sys.argv[3], float(sys.argv[4]), "
-            "json.loads(sys.argv[5]), marks=marks); row['reached_at_unix'] = marks.get('unix'); "
+            "json.loads(sys.argv[5]), marks=marks, seed=int(sys.argv[6])); row['reached_at_unix'] = marks.get('unix'); "
             "print(json.dumps(row))")
     repo = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in (repo, os.environ.get("PYTHONPATH")) if p))
@@ -294,7 +300,7 @@ def time_to_target_process(target: float, body: str, max_seconds: float, overrid
     cpu0 = resource.getrusage(resource.RUSAGE_CHILDREN)
     launched = time.time()
     out = subprocess.run([sys.executable, "-c", code, compile_cache or "", str(target), body, str(max_seconds),
-                          json.dumps(overrides or {})], capture_output=True, text=True, env=env, check=True)
+                          json.dumps(overrides or {}), str(seed)], capture_output=True, text=True, env=env, check=True)
     cpu1 = resource.getrusage(resource.RUSAGE_CHILDREN)
     row = json.loads(out.stdout.strip().splitlines()[-1])
     reached = row.pop("reached_at_unix")

@@ -53,26 +53,36 @@ import shlex
 import sys
 import time
 
-from mbptt_mjx.commands.options import list_type, positive_int
+from mbptt_mjx.commands.options import list_type, positive_int, seed
 
 SECTIONS = ("organism", "mgu_backward", "breakdown", "time_to_target", "startup", "bicycle", "maze", "render")
 
 
 def parse_overrides(text: str | None) -> dict:
-    """'iterations=2000,sampling=qmc,gate_bias=2' -> {name: value} for TrainConfig
-    and OrganismConfig fields, each value parsed by the type of the field's default."""
+    """'iterations=2000,sampling=qmc,gate_bias=2,hidden=20x20' -> {name: value} for TrainConfig,
+    OrganismConfig and the actor's ActorConfig fields, each value parsed by the type of the
+    field's default (`hidden`: widths joined by 'x')."""
     import dataclasses
 
     from mbptt_mjx.experiments.organism import OrganismConfig
     from mbptt_mjx.learn.train import TrainConfig
+    from mbptt_mjx.policy import ActorConfig
 
-    fields = {f.name: f.default for cls in (TrainConfig, OrganismConfig) for f in dataclasses.fields(cls)}
+    fields = {f.name: f.default for cls in (TrainConfig, OrganismConfig, ActorConfig) for f in dataclasses.fields(cls)
+              if f.name != "actor"}
     out = {}
     for item in filter(None, (text or "").split(",")):
         name, _, value = item.partition("=")
         if name not in fields or not value:
             raise SystemExit(f"bench.py: error: bad override {item!r}; use NAME=VALUE with NAME one of "
                              f"{', '.join(sorted(fields))}")
+        if name == "hidden":
+            try:
+                out[name] = tuple(int(w) for w in value.split("x"))
+            except ValueError:
+                raise SystemExit(f"bench.py: error: bad override {item!r}; hidden takes widths joined by 'x', "
+                                 f"e.g. hidden=20x20") from None
+            continue
         default = fields[name]
         kind = float if isinstance(default, float) or default is None else type(default)
         out[name] = None if value == "none" and default is None else kind(value)
@@ -107,6 +117,9 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--ttt-set", metavar="NAME=VALUE,...",
                    help="time-to-target: replace default TrainConfig/OrganismConfig fields, e.g. "
                         "'iterations=2000,sampling=qmc,gate_bias=2' (default: the training defaults)")
+    p.add_argument("--ttt-seeds", type=list_type(seed, "seeds"), default=(0,), metavar="S[,S...]",
+                   help="time-to-target: one row per seed (each its own run; with --ttt-cache each seed gets "
+                        "its own cache folder, so every seed's 'cold' row is cold) (default: 0)")
     p.add_argument("--ttt-cache", metavar="MODES",
                    help="time-to-target: run each row in a fresh process with JAX's persistent compilation "
                         "cache, once per comma-separated mode: 'cold' (an empty folder), 'warm' (the folder the "
@@ -186,19 +199,20 @@ def main(argv: list[str] | None = None) -> int:
         targets = args.target or [23.88 if b == "analytic" else 23.0 for b in bodies]
         overrides = parse_overrides(args.ttt_set)
         if not args.ttt_cache:
-            result["time_to_target"] = [bench.time_to_target(t, b, args.max_seconds, overrides)
-                                        for b, t in zip(bodies, targets)]
+            result["time_to_target"] = [bench.time_to_target(t, b, args.max_seconds, overrides, seed=s)
+                                        for b, t in zip(bodies, targets) for s in args.ttt_seeds]
         else:
             import tempfile
 
             result["time_to_target"] = []
             for b, t in zip(bodies, targets):
-                with tempfile.TemporaryDirectory(prefix="mbptt-jax-cache-") as folder:
-                    for mode in modes:  # 'warm' uses what the 'cold' (or an earlier 'warm') run kept
-                        result["time_to_target"].append(bench.time_to_target_process(
-                            t, b, args.max_seconds, overrides, None if mode == "off" else folder,
-                            None if mode == "off" else mode))
-                        checkpoint_partial()
+                for s in args.ttt_seeds:
+                    with tempfile.TemporaryDirectory(prefix="mbptt-jax-cache-") as folder:
+                        for mode in modes:  # 'warm' uses what the 'cold' (or an earlier 'warm') run kept
+                            result["time_to_target"].append(bench.time_to_target_process(
+                                t, b, args.max_seconds, overrides, None if mode == "off" else folder,
+                                None if mode == "off" else mode, seed=s))
+                            checkpoint_partial()
         if args.note:
             for row in result["time_to_target"]:
                 row["note"] = args.note

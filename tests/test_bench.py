@@ -83,16 +83,34 @@ def test_mgu_backward_ab_times_both_variants_and_finds_the_same_gradient(monkeyp
 
 
 def test_a_time_to_target_row_of_a_fresh_process_names_its_cache_and_counts_from_launch(tmp_path):
-    row = bench.time_to_target_process(5.0, "analytic", 120, {"iterations": 2, "eval_every": 1, "batch_size": 4,
-                                                              "val_episodes": 8, "memory_nodes": 2},
-                                       compile_cache=str(tmp_path / "c"), label="cold")
-    assert row["compile_cache"] == "cold" and row["iteration"] == 1
+    tiny = {"iterations": 2, "eval_every": 1, "batch_size": 4, "val_episodes": 8, "memory_nodes": 2, "hidden": [8, 3]}
+    row = bench.time_to_target_process(5.0, "analytic", 120, tiny, compile_cache=str(tmp_path / "c"), label="cold",
+                                       seed=3)
+    assert row["compile_cache"] == "cold" and row["iteration"] == 1 and row["seed"] == 3
+    assert (row["hidden"], row["memory_nodes"]) == ([8, 3], 2)  # the actor's override reached the actor
+    # the fresh process trained seed 3, not seed 0 (float32 there: this suite's float64 would not compare)
+    seed0 = bench.time_to_target_process(5.0, "analytic", 120, tiny, compile_cache=str(tmp_path / "c"), label="warm")
+    assert seed0["seed"] == 0 and seed0["best_validation"] != pytest.approx(row["best_validation"], rel=1e-3)
     # the POE defaults it ran with (they changed over time); the overrides win over them
     assert (row["optimizer"], row["batch_size"], row["iterations"]) == ("muon", 4, 2)
     assert row["jax_devices"] == 1  # the fresh process sees this one's devices (XLA_FLAGS unset here)
     assert row["process_seconds"] > row["seconds"] > 0  # the launch and the imports come first
     assert row["process_cpu_seconds"] > 0.5  # at least the imports and a compile
     assert any((tmp_path / "c").iterdir())
+
+
+def test_the_bench_scripts_overrides_parse_each_fields_type_and_refuse_bad_ones():
+    import importlib.util
+    from pathlib import Path
+
+    spec = importlib.util.spec_from_file_location("bench_script", Path(__file__).resolve().parents[1] / "scripts" / "bench.py")
+    script = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(script)
+    assert script.parse_overrides("hidden=20x20,memory_nodes=32,lr=5e-3,unroll=30,sampling=qmc") == {
+        "hidden": (20, 20), "memory_nodes": 32, "lr": 0.005, "unroll": 30, "sampling": "qmc"}
+    for bad, says in (("hidden=20y20", "widths joined by 'x'"), ("widths=3", "NAME one of"), ("lr=", "NAME=VALUE")):
+        with pytest.raises(SystemExit, match=says):
+            script.parse_overrides(bad)
 
 
 def test_breakdown_parts_add_up_to_the_run(monkeypatch):
