@@ -37,7 +37,11 @@ def machine(device: str | dict | None) -> str:
     if "h200" in d:
         return "H200"
     if d.startswith("cpu"):
-        return "2-core CPU" if "2 cores" in d or d == "cpu" else device
+        name = "2-core CPU" if "2 cores" in d or d == "cpu" else device
+        # the widest vector extension, where the result records it (host.cpu_vector_isa): the same
+        # 2-core machine came as an AVX-512 host and later an AVX2 one, and their timings differ
+        isa = next((label for key, label in (("avx512", "AVX-512"), ("avx2", "AVX2")) if key in d), None)
+        return f"{name} ({isa})" if isa and name == "2-core CPU" else name
     return device or "—"
 
 
@@ -64,11 +68,13 @@ def organism_table(rel: str) -> str:
 
 
 # first file first: bench_gpu_h100.json also holds MJX rows of the earlier body (velocity servo, 2 substeps);
-# bench_cpu_organism_2cores*.json (2026-12-22, the written-out MGU backward) replace bench_cpu.json's organism rows,
+# bench_cpu_organism_2cores*.json (2026-12-22, the written-out MGU backward) replace bench_cpu.json's organism rows
+# (..._avx2_round1.json: the same command on the later AVX2 host, rows of their own machine),
 # organism_h100_levers/ (2026-12-22, the same code on one H100) bench_gpu_h100.json's
 THROUGHPUT_FILES = ["bench/organism_h100_levers/organism_h100_unroll1.json",
                     "bench/organism_h100_levers/organism_h100_unroll30.json",
                     "bench/bicycle_mjx_h100/remat.json", "bench/bicycle_mjx_h100/remat_10000.json",
+                    "bench/bench_cpu_organism_2cores_avx2_round1.json",
                     "bench/bench_cpu_organism_2cores.json", "bench/bench_cpu_organism_2cores_microbatch250.json",
                     "bench/bench_cpu.json", "bench/bench_bicycle_mjx_cpu.json", "bench/bench_gpu_h100_mjx.json", "bench/bench_gpu_h100.json",
                     "bench/bicycle_mjx_h200/remat.json", "bench/bicycle_mjx_h200/plain.json"]
