@@ -10,6 +10,18 @@ KEYS = {"system", "body", "batch", "steps", "device", "control_steps_per_s_forwa
         "grad_over_forward", "remat", "microbatch", "unroll", "substeps", "physics_steps_per_s_forward", "physics_steps_per_s_grad"}
 
 
+@pytest.fixture(scope="module")
+def script():
+    """scripts/bench.py as a module (it is a script, not part of the package)."""
+    import importlib.util
+    from pathlib import Path
+
+    spec = importlib.util.spec_from_file_location("bench_script", Path(__file__).resolve().parents[1] / "scripts" / "bench.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
+
+
 def test_bench_rows_report_both_organism_bodies(monkeypatch):
     import mbptt_mjx.experiments.organism as organism
 
@@ -99,13 +111,7 @@ def test_a_time_to_target_row_of_a_fresh_process_names_its_cache_and_counts_from
     assert any((tmp_path / "c").iterdir())
 
 
-def test_the_bench_scripts_overrides_parse_each_fields_type_and_refuse_bad_ones():
-    import importlib.util
-    from pathlib import Path
-
-    spec = importlib.util.spec_from_file_location("bench_script", Path(__file__).resolve().parents[1] / "scripts" / "bench.py")
-    script = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(script)
+def test_the_bench_scripts_overrides_parse_each_fields_type_and_refuse_bad_ones(script):
     assert script.parse_overrides("hidden=20x20,memory_nodes=32,lr=5e-3,unroll=30,sampling=qmc") == {
         "hidden": (20, 20), "memory_nodes": 32, "lr": 0.005, "unroll": 30, "sampling": "qmc"}
     for bad, says in (("hidden=20y20", "widths joined by 'x'"), ("widths=3", "NAME one of"), ("lr=", "NAME=VALUE")):
@@ -136,19 +142,14 @@ def test_breakdown_parts_add_up_to_the_run(monkeypatch):
     assert row["first_evaluations_s"] > 5 * row["per_chunk_evaluations_s"]
 
 
-def test_the_bench_scripts_compile_cache_keeps_the_rows_programs_and_is_named(tmp_path):
+def test_the_bench_scripts_compile_cache_keeps_the_rows_programs_and_is_named(script, tmp_path):
     """`scripts/bench.py --compile-cache DIR` fills DIR with the rows' compiled programs (so that a
     second run loads them: the MJX bicycle's gradient compiles for minutes on a GPU) and names DIR in
     its JSON; a run without the option leaves the cache off."""
-    import importlib.util
     import json
-    from pathlib import Path
 
     from mbptt_mjx import compile_cache
 
-    spec = importlib.util.spec_from_file_location("bench_script", Path(__file__).resolve().parents[1] / "scripts" / "bench.py")
-    script = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(script)
     folder, out = tmp_path / "cache", tmp_path / "rows.json"
     args = ["--only", "bicycle", "--bicycle-bodies", "analytic", "--bicycle-batches", "2", "--bicycle-steps", "3"]
     try:
@@ -162,21 +163,17 @@ def test_the_bench_scripts_compile_cache_keeps_the_rows_programs_and_is_named(tm
     assert "compile_cache" not in json.loads(out.read_text())
 
 
-def test_the_bench_scripts_compile_only_rows_fill_the_cache_that_a_timed_run_then_loads(tmp_path, capsys, monkeypatch):
+def test_the_bench_scripts_compile_only_rows_fill_the_cache_that_a_timed_run_then_loads(script, tmp_path, capsys,
+                                                                                       monkeypatch):
     """`scripts/bench.py --bicycle-compile-only` compiles each bicycle row's programs into the cache
     and times nothing, without preallocating a GPU's memory (processes run side by side); a timed
     run of the same rows then compiles nothing new (the cache holds no more entries after it: the
     same programs were found), and the option without a cache is refused naming what is missing."""
-    import importlib.util
     import json
     import os
-    from pathlib import Path
 
     from mbptt_mjx import compile_cache
 
-    spec = importlib.util.spec_from_file_location("bench_script", Path(__file__).resolve().parents[1] / "scripts" / "bench.py")
-    script = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(script)
     folder, out = tmp_path / "cache", tmp_path / "rows.json"
     args = ["--only", "bicycle", "--bicycle-bodies", "analytic", "--bicycle-batches", "2", "--bicycle-steps", "4",
             "--compile-cache", str(folder), "--out", str(out)]

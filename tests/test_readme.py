@@ -48,3 +48,17 @@ def test_ci_runs_exactly_the_readmes_test_command():
     assert test_command in ci, f".ci/run does not run the README's test command {test_command!r}"
     # set -e makes a failing install stop CI; pytest's own exit code (1 failures, 5 no tests) is the script's
     assert "set -euo pipefail" in ci and ci[-1] == test_command
+
+
+def test_machine_names_say_which_vector_extension_a_cpu_result_ran_with():
+    """The 2-core machine was an AVX-512 host, later an AVX2 one: a table row names the one its file records
+    (mbptt_mjx.host.cpu_vector_isa), and a file that records none stays "2-core CPU"."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location("readme_tables", SCRIPT)
+    tables = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(tables)
+    assert tables.machine("cpu (2 cores, x86_64, avx2)") == "2-core CPU (AVX2)"
+    assert tables.machine("cpu (2 cores, x86_64, avx512)") == "2-core CPU (AVX-512)"
+    assert tables.machine("cpu (2 cores, x86_64)") == "2-core CPU"
+    assert tables.machine({"device": "gpu (NVIDIA H100 80GB HBM3)"}) == "H100"
