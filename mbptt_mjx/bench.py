@@ -227,8 +227,9 @@ def time_to_target(target: float, body: str, max_seconds: float, overrides: dict
                    marks: dict | None = None, seed: int = 0) -> dict:
     """Seconds from nothing (compile included) until the validation reward of one seed (`seed`)
     reaches target (POE, MGU, the training defaults). `overrides`: TrainConfig, OrganismConfig
-    and ActorConfig (the actor's) fields that replace the defaults. `marks` (a dict) gets `unix`: the wall-clock time at which
-    the target was reached (:func:`time_to_target_process` measures from process start)."""
+    and ActorConfig (the actor's) fields that replace the defaults. `marks` (a dict) gets `unix`:
+    the wall-clock time at which the target was reached (:func:`time_to_target_process` measures
+    from process start)."""
     import jax
 
     from mbptt_mjx.experiments.organism import OrganismConfig, default_train_config, make_env
@@ -240,7 +241,8 @@ def time_to_target(target: float, body: str, max_seconds: float, overrides: dict
     train_names = {f.name for f in dataclasses.fields(TrainConfig)}
     actor_names = {f.name for f in dataclasses.fields(ActorConfig)}
     t0 = time.perf_counter()
-    actor = dataclasses.replace(OrganismConfig().actor, **{k: tuple(v) if k == "hidden" else v
+    # a tuple field (the actor's hidden widths) comes back from JSON as a list
+    actor = dataclasses.replace(OrganismConfig().actor, **{k: tuple(v) if isinstance(v, list) else v
                                                            for k, v in overrides.items() if k in actor_names})
     exp = OrganismConfig(body=body, actor=actor,
                          **{k: v for k, v in overrides.items() if k not in train_names | actor_names})

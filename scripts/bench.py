@@ -61,7 +61,7 @@ SECTIONS = ("organism", "mgu_backward", "breakdown", "time_to_target", "startup"
 def parse_overrides(text: str | None) -> dict:
     """'iterations=2000,sampling=qmc,gate_bias=2,hidden=20x20' -> {name: value} for TrainConfig,
     OrganismConfig and the actor's ActorConfig fields, each value parsed by the type of the
-    field's default (`hidden`: widths joined by 'x')."""
+    field's default (a tuple field, the actor's `hidden`: integers joined by 'x')."""
     import dataclasses
 
     from mbptt_mjx.experiments.organism import OrganismConfig
@@ -76,14 +76,14 @@ def parse_overrides(text: str | None) -> dict:
         if name not in fields or not value:
             raise SystemExit(f"bench.py: error: bad override {item!r}; use NAME=VALUE with NAME one of "
                              f"{', '.join(sorted(fields))}")
-        if name == "hidden":
+        default = fields[name]
+        if isinstance(default, tuple):
             try:
                 out[name] = tuple(int(w) for w in value.split("x"))
             except ValueError:
-                raise SystemExit(f"bench.py: error: bad override {item!r}; hidden takes widths joined by 'x', "
-                                 f"e.g. hidden=20x20") from None
+                raise SystemExit(f"bench.py: error: bad override {item!r}; {name} takes integers joined by 'x', "
+                                 f"e.g. {name}=20x20") from None
             continue
-        default = fields[name]
         kind = float if isinstance(default, float) or default is None else type(default)
         out[name] = None if value == "none" and default is None else kind(value)
     return out
@@ -115,8 +115,9 @@ def main(argv: list[str] | None = None) -> int:
                    help="time-to-target validation rewards (default 23.88 analytic; 23.0 mjx)")
     p.add_argument("--max-seconds", type=float, default=600, help="give up on a time-to-target after this")
     p.add_argument("--ttt-set", metavar="NAME=VALUE,...",
-                   help="time-to-target: replace default TrainConfig/OrganismConfig fields, e.g. "
-                        "'iterations=2000,sampling=qmc,gate_bias=2' (default: the training defaults)")
+                   help="time-to-target: replace default TrainConfig, OrganismConfig or actor (ActorConfig) "
+                        "fields, e.g. 'iterations=2000,sampling=qmc,gate_bias=2,hidden=20x20' (default: the "
+                        "training defaults)")
     p.add_argument("--ttt-seeds", type=list_type(seed, "seeds"), default=(0,), metavar="S[,S...]",
                    help="time-to-target: one row per seed (each its own run; with --ttt-cache each seed gets "
                         "its own cache folder, so every seed's 'cold' row is cold) (default: 0)")

@@ -114,7 +114,7 @@ def test_a_time_to_target_row_of_a_fresh_process_names_its_cache_and_counts_from
 def test_the_bench_scripts_overrides_parse_each_fields_type_and_refuse_bad_ones(script):
     assert script.parse_overrides("hidden=20x20,memory_nodes=32,lr=5e-3,unroll=30,sampling=qmc") == {
         "hidden": (20, 20), "memory_nodes": 32, "lr": 0.005, "unroll": 30, "sampling": "qmc"}
-    for bad, says in (("hidden=20y20", "widths joined by 'x'"), ("widths=3", "NAME one of"), ("lr=", "NAME=VALUE")):
+    for bad, says in (("hidden=20y20", "hidden takes integers joined by 'x'"), ("widths=3", "NAME one of"), ("lr=", "NAME=VALUE")):
         with pytest.raises(SystemExit, match=says):
             script.parse_overrides(bad)
 
