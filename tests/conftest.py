@@ -14,5 +14,35 @@ if importlib.util.find_spec("jax") is not None:
     jax.config.update("jax_enable_x64", True)
 
 # The CLI keeps compiled programs in ~/.cache/mbptt_mjx/jax by default (mbptt_mjx.compile_cache):
-# the suite writes nothing there; tests of the cache name their own folder.
-os.environ.setdefault("MBPTT_COMPILE_CACHE", "off")
+# the suite writes nothing there. Instead one run of the suite shares one temporary cache: the
+# first process to load this file (pytest itself, before it starts the xdist workers) makes the
+# folder and names it in MBPTT_COMPILE_CACHE, which the workers and every CLI subprocess a test
+# starts inherit, so a program compiled by one test loads in any later test that compiles it
+# again; the folder goes when that first process ends. MBPTT_COMPILE_CACHE=off (or a folder of
+# your own) set before pytest starts is kept. Tests of the cache name their own folder; the
+# fixture below gives the suite's back after each test.
+SUITE_CACHE = None
+if "MBPTT_COMPILE_CACHE" not in os.environ:
+    import atexit
+    import shutil
+    import tempfile
+
+    SUITE_CACHE = tempfile.mkdtemp(prefix="mbptt_mjx_test_cache_")
+    os.environ["MBPTT_COMPILE_CACHE"] = SUITE_CACHE
+    atexit.register(shutil.rmtree, SUITE_CACHE, ignore_errors=True)
+
+if importlib.util.find_spec("jax") is not None:
+    import pytest
+
+    from mbptt_mjx import compile_cache
+
+    _SUITE_DIR = compile_cache.resolve(None)
+    compile_cache.enable(_SUITE_DIR)
+
+    @pytest.fixture(autouse=True)
+    def _suite_compile_cache():
+        """After a test that pointed the cache elsewhere (or turned it off), the suite's again."""
+        yield
+        want = None if _SUITE_DIR is None else str(_SUITE_DIR.resolve())
+        if jax.config.jax_compilation_cache_dir != want:
+            compile_cache.enable(_SUITE_DIR)

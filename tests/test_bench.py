@@ -155,7 +155,7 @@ def test_the_bench_scripts_compile_cache_keeps_the_rows_programs_and_is_named(sc
     try:
         assert script.main(args + ["--compile-cache", str(folder), "--out", str(out)]) == 0
     finally:
-        compile_cache.enable(None)  # the rest of the session compiles without a cache, as before
+        compile_cache.enable(None)  # off; conftest's fixture gives the suite's cache back after the test
     result = json.loads(out.read_text())
     assert result["compile_cache"] == str(folder.resolve()) and result["bicycle"][0]["body"] == "analytic"
     assert len(list(folder.iterdir())) >= 2, "the forward and gradient programs were not kept"
@@ -190,7 +190,7 @@ def test_the_bench_scripts_compile_only_rows_fill_the_cache_that_a_timed_run_the
         assert row["grad_over_forward"] > 0 and "compiled_only" not in row
         assert sorted(p.name for p in folder.iterdir()) == kept, "the timed run compiled programs anew"
     finally:
-        compile_cache.enable(None)  # the rest of the session compiles without a cache, as before
+        compile_cache.enable(None)  # off; conftest's fixture gives the suite's cache back after the test
     capsys.readouterr()
     with pytest.raises(SystemExit) as e:
         script.main(["--only", "bicycle", "--bicycle-compile-only"])
