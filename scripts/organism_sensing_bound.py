@@ -61,8 +61,10 @@ def main(argv: list[str] | None = None) -> int:
                    help="midpoints in the distance for the first-move bound and the omniscient check")
     p.add_argument("--fine-angles", type=positive_int, default=720,
                    help="midpoints in the direction for the first-move bound and the omniscient check")
-    p.add_argument("--first-speeds", type=list_type(positive_float, "speeds"), default="0.001,0.01,0.05,0.1,0.2",
+    p.add_argument("--first-speeds", type=list_type(positive_float, "speeds"), default="0.001,0.05,0.2",
                    help="speeds of the first move tried by the second-move bound (standing still is always tried)")
+    p.add_argument("--first-step", type=positive_float, default=2.5,
+                   help="degrees between the first moves tried, over [0, 45] (the square's symmetry repeats them)")
     p.add_argument("--second-step", type=positive_int, default=3,
                    help="degrees between the second moves tried (at speeds 0.1 and 0.2, and standing still)")
     p.add_argument("--compare", nargs="*", default=list(DEFAULT_COMPARE),
@@ -79,7 +81,7 @@ def main(argv: list[str] | None = None) -> int:
     omni_coarse = S.omniscient_expectation(task, radii=args.radii, angles=args.angles)
     first = S.first_move_bound(task, radii=args.fine_radii, angles=args.fine_angles)
     second = S.second_move_bound(task, radii=args.radii, angles=args.angles, first_speeds=args.first_speeds,
-                                 first_degrees=np.arange(0, 46, 15),
+                                 first_degrees=np.arange(0, 45 + 1e-9, args.first_step),
                                  second_degrees=np.arange(0, 360, args.second_step))
     wall = time.perf_counter() - t0
     print(f"omniscient organism (the integral's check): {omni:.4f}")
@@ -105,7 +107,7 @@ def main(argv: list[str] | None = None) -> int:
             "second_move_best_first_speed_by_distance": dict(zip([round(r, 4) for r in second["r"]],
                                                                  second["best_first_speed"])),
             "grids": {"fine_radii": args.fine_radii, "fine_angles": args.fine_angles, "radii": args.radii, "angles": args.angles, "first_speeds": args.first_speeds,
-                      "first_degrees": [0, 15, 30, 45], "second_step_degrees": args.second_step,
+                      "first_degrees": np.arange(0, 45 + 1e-9, args.first_step).tolist(), "second_step_degrees": args.second_step,
                       "first_move_candidates": first["candidates"],
                       "second_move_candidates": [second["first_candidates"], second["second_candidates"]]},
             "trained": rows, "wall_s": wall, "machine": cpu_model()})

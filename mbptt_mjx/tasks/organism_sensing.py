@@ -14,10 +14,13 @@ z ~ U[-0.5, 0.5], 30 steps of at most 0.2):
   d(p_0) tells) and then reveals the pile; :func:`second_move_bound` lets the
   second move also know |p_1 - c|, which fixes the pile up to its mirror
   image about the line of the first move, and reveals it after that.
-  No sensing organism scores more in expectation. Both are exact integrals
-  over the pile's distance and direction (a midpoint rule), maximised over
-  finite sets of moves (a slight underestimate of the maximum, which the
-  grids keep small: :func:`first_move_bound`'s docstring).
+  No sensing organism scores more in expectation. Both are integrals over
+  the pile's distance and direction (a midpoint rule, whose error the same
+  rule's omniscient organism shows: :func:`omniscient_expectation`),
+  maximised over finite sets of moves. A finite set can only underestimate
+  a maximum, so the sets must be fine enough: the second bound needs its
+  first moves' directions a few degrees apart (at 15 degrees it came out
+  0.005 low).
 
 z adds the same 30 z to every policy's return, so the bounds leave it out and
 add its expectation, 0. A lower bound is any trained policy's expected score
