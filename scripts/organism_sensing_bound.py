@@ -76,12 +76,13 @@ def main(argv: list[str] | None = None) -> int:
         p.error(f"--first-speeds must lie in (0, 0.2] (the task's top speed), got {args.first_speeds}")
 
     task = S.SensingTask()
+    first_degrees = np.arange(0, 45 + 1e-9, args.first_step)
     t0 = time.perf_counter()
     omni = S.omniscient_expectation(task, radii=args.fine_radii, angles=args.fine_angles)
     omni_coarse = S.omniscient_expectation(task, radii=args.radii, angles=args.angles)
     first = S.first_move_bound(task, radii=args.fine_radii, angles=args.fine_angles)
     second = S.second_move_bound(task, radii=args.radii, angles=args.angles, first_speeds=args.first_speeds,
-                                 first_degrees=np.arange(0, 45 + 1e-9, args.first_step),
+                                 first_degrees=first_degrees,
                                  second_degrees=np.arange(0, 360, args.second_step))
     wall = time.perf_counter() - t0
     print(f"omniscient organism (the integral's check): {omni:.4f}")
@@ -107,7 +108,7 @@ def main(argv: list[str] | None = None) -> int:
             "second_move_best_first_speed_by_distance": dict(zip([round(r, 4) for r in second["r"]],
                                                                  second["best_first_speed"])),
             "grids": {"fine_radii": args.fine_radii, "fine_angles": args.fine_angles, "radii": args.radii, "angles": args.angles, "first_speeds": args.first_speeds,
-                      "first_degrees": np.arange(0, 45 + 1e-9, args.first_step).tolist(), "second_step_degrees": args.second_step,
+                      "first_degrees": first_degrees.tolist(), "second_step_degrees": args.second_step,
                       "first_move_candidates": first["candidates"],
                       "second_move_candidates": [second["first_candidates"], second["second_candidates"]]},
             "trained": rows, "wall_s": wall, "machine": cpu_model()})

@@ -21,28 +21,25 @@ if importlib.util.find_spec("jax") is not None:
 # again; the folder goes when that first process ends. MBPTT_COMPILE_CACHE=off (or a folder of
 # your own) set before pytest starts is kept. Tests of the cache name their own folder; the
 # fixture below gives the suite's back after each test.
-SUITE_CACHE = None
 if "MBPTT_COMPILE_CACHE" not in os.environ:
     import atexit
     import shutil
     import tempfile
 
-    SUITE_CACHE = tempfile.mkdtemp(prefix="mbptt_mjx_test_cache_")
-    os.environ["MBPTT_COMPILE_CACHE"] = SUITE_CACHE
-    atexit.register(shutil.rmtree, SUITE_CACHE, ignore_errors=True)
+    os.environ["MBPTT_COMPILE_CACHE"] = tempfile.mkdtemp(prefix="mbptt_mjx_test_cache_")
+    atexit.register(shutil.rmtree, os.environ["MBPTT_COMPILE_CACHE"], ignore_errors=True)
 
 if importlib.util.find_spec("jax") is not None:
     import pytest
 
     from mbptt_mjx import compile_cache
 
-    _SUITE_DIR = compile_cache.resolve(None)
-    compile_cache.enable(_SUITE_DIR)
+    _SUITE_DIR = compile_cache.enable(compile_cache.resolve(None))  # the resolved folder, or None (off)
+    _SUITE_DIR_NAME = None if _SUITE_DIR is None else str(_SUITE_DIR)
 
     @pytest.fixture(autouse=True)
     def _suite_compile_cache():
         """After a test that pointed the cache elsewhere (or turned it off), the suite's again."""
         yield
-        want = None if _SUITE_DIR is None else str(_SUITE_DIR.resolve())
-        if jax.config.jax_compilation_cache_dir != want:
+        if jax.config.jax_compilation_cache_dir != _SUITE_DIR_NAME:
             compile_cache.enable(_SUITE_DIR)

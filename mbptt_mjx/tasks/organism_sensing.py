@@ -33,16 +33,21 @@ import dataclasses
 
 import numpy as np
 
+from mbptt_mjx.tasks.organism import OrganismTaskConfig
+
+_POE = OrganismTaskConfig()
+
 
 @dataclasses.dataclass(frozen=True)
 class SensingTask:
-    """The POE task's constants (those of :class:`~mbptt_mjx.tasks.organism.OrganismTaskConfig`)."""
+    """The POE task's constants (defaults: those of
+    :class:`~mbptt_mjx.tasks.organism.OrganismTaskConfig`) and the analytic body's top speed."""
 
-    horizon: int = 30
-    food_range: float = 4.0
-    food_z_range: float = 0.5
-    length_scale: float = 8.0
-    max_speed: float = 0.2
+    horizon: int = _POE.horizon
+    food_range: float = _POE.food_range
+    food_z_range: float = _POE.food_z_range  # recorded with the results; z adds 30 z to every return, so no bound uses it
+    length_scale: float = _POE.length_scale
+    max_speed: float = 0.2  # PointMassBody's, the thesis's v_max
 
     def __post_init__(self):
         if self.horizon < 3:
@@ -110,8 +115,9 @@ def first_move_bound(task: SensingTask = SensingTask(), radii: int = 400, angles
     given r is symmetric under the square's eight symmetries, so other angles
     repeat these) maximises the mean over c's direction of
     bump(p_1) + tail(L - 1, |p_1 - c|). The finite candidate set can only
-    underestimate the maximum; at the defaults, halving both grid steps moves
-    the bound by less than 1e-4."""
+    underestimate the maximum; here standing still is best at every distance, and
+    halving both grid steps of the defaults (speeds 0.01 apart, angles 0.5 degrees)
+    leaves the bound unchanged."""
     tail = Tail(task)
     r, c, w = _polar_grid(task, radii, angles)
     a0 = _moves(speeds, degrees)  # [A, 2]
@@ -147,7 +153,6 @@ def second_move_bound(task: SensingTask = SensingTask(), radii: int = 160, angle
     r, c, w = _polar_grid(task, radii, angles)
     a0s = _moves(first_speeds, first_degrees)
     a1s = _moves(second_speeds, second_degrees)  # [B, 2]
-    lo = task.food_range
     per_r, best_first = [], []
     for i in range(len(r)):
         ci, wi = c[i], w[i]  # [P, 2], [P]
@@ -166,12 +171,10 @@ def second_move_bound(task: SensingTask = SensingTask(), radii: int = 160, angle
             u = a0 / s
             mirror = 2 * (ci @ u)[:, None] * u[None] - ci  # [P, 2]
             both = np.stack([ci, mirror], 1)  # [P, 2 (c, c'), 2]
-            real = np.array([True, False])
-            m_in = np.all(np.abs(mirror) <= lo, axis=-1) & (np.linalg.norm(mirror - ci, axis=-1) > 1e-12)
-            weight = np.where(m_in[:, None], 0.5, real[None].astype(float))  # [P, 2]
-            p1 = a0
-            p2 = p1 + a1s  # [B, 2]
-            v = (bump(task, p1, both)[None] + bump(task, p2[:, None, None, :], both[None])
+            m_in = np.all(np.abs(mirror) <= task.food_range, axis=-1) & (np.linalg.norm(mirror - ci, axis=-1) > 1e-12)
+            weight = np.where(m_in[:, None], 0.5, np.array([[1.0, 0.0]]))  # [P, 2]: c alone where c' is not a pile
+            p2 = a0 + a1s  # [B, 2]
+            v = (bump(task, a0, both)[None] + bump(task, p2[:, None, None, :], both[None])
                  + tail(task.horizon - 2, np.linalg.norm(p2[:, None, None, :] - both[None], axis=-1)))  # [B, P, 2]
             pick = np.argmax(np.sum(v * weight[None], -1), axis=0)  # [P]: the best second move per pair
             got = v[pick, np.arange(len(ci)), 0]  # its value at the real c
