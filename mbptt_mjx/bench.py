@@ -277,6 +277,13 @@ def time_to_target(target: float, body: str, max_seconds: float, overrides: dict
             "load_average_1min": os.getloadavg()[0]}  # a shared machine: other jobs slow it
 
 
+# Environment variables that change a GPU process's start-up: XLA_PYTHON_CLIENT_PREALLOCATE=false
+# skips reserving 75% of the card's memory at the first operation (about 0.9 s on one H100,
+# docs/organism.md), the others change what is compiled and how it is loaded.
+XLA_ENVIRONMENT = ("XLA_PYTHON_CLIENT_PREALLOCATE", "XLA_PYTHON_CLIENT_MEM_FRACTION", "XLA_FLAGS",
+                   "CUDA_MODULE_LOADING", "JAX_PLATFORMS")
+
+
 def time_to_target_process(target: float, body: str, max_seconds: float, overrides: dict | None = None,
                            compile_cache: str | None = None, label: str | None = None, seed: int = 0) -> dict:
     """:func:`time_to_target` in a fresh Python process, so that nothing is compiled yet,
@@ -284,8 +291,9 @@ def time_to_target_process(target: float, body: str, max_seconds: float, overrid
     mbptt_mjx.compile_cache). The row adds `process_seconds`: from the launch of that
     process (interpreter start and imports included) to the validation that reached the
     target, `process_cpu_seconds`: the CPU time that process used in all (it ends at the
-    target), and `compile_cache`: `label` ("cold": an empty folder, "warm": one a run of
-    the same shapes filled) or None."""
+    target), `xla_environment`: those of :data:`XLA_ENVIRONMENT` that are set (the process
+    inherits them), and `compile_cache`: `label` ("cold": an empty folder, "warm": one a run
+    of the same shapes filled) or None."""
     import json
     import subprocess
     import sys
@@ -311,6 +319,8 @@ def time_to_target_process(target: float, body: str, max_seconds: float, overrid
     # machine far steadier than wall-clock time, which other jobs stretch
     row["process_cpu_seconds"] = (cpu1.ru_utime - cpu0.ru_utime) + (cpu1.ru_stime - cpu0.ru_stime)
     row["compile_cache"] = label
+    # the settings of the environment that change how the process starts on a GPU (what is set of them)
+    row["xla_environment"] = {k: os.environ[k] for k in XLA_ENVIRONMENT if k in os.environ}
     return row
 
 

@@ -123,7 +123,12 @@ def time_to_target_table() -> str:
                 "bench/ttt_h100_muon_batch3000.json", "bench/ttt_cpu_muon_200x24k.json",
                 "bench/ttt_cpu_2cores_200x24k.json", "bench/ttt_cpu_2cores_200x24k_round2.json",
                 # the other GPU levers of that day (organism_h100_levers/): docs/organism.md
-                "bench/ttt_h100_200x24k.json", "bench/organism_h100_levers/ttt_h100_unroll30.json"):
+                "bench/ttt_h100_200x24k.json", "bench/organism_h100_levers/ttt_h100_unroll30.json",
+                # the time-to-target setting of 2026-12-23 (docs/organism.md, "Faster to 23.88")
+                "bench/organism_fast/ttt_cpu_defaults_seed0.json", "bench/organism_fast/ttt_cpu_fast_seeds0-2.json",
+                "bench/organism_fast/ttt_h100_defaults_seed0.json", "bench/organism_fast/ttt_h100_fast_unroll5_seeds0-4.json",
+                "bench/organism_fast/ttt_h100_fast_unroll5_noprealloc_seeds0-2.json",
+                "bench/organism_fast/ttt_h100_mjx_fast_noprealloc_seeds0-2.json"):
         runs += [(r, rel) for r in _load(rel)["time_to_target"]]
     for r, rel in runs:
         o = r.get("overrides") or {}
@@ -136,6 +141,8 @@ def time_to_target_table() -> str:
         note = r.get("note", "")
         if r.get("compile_cache") and "compile cache" not in note:
             note += f"; compile cache {r['compile_cache']}"
+        for k, v in (r.get("xla_environment") or {}).items():  # set for the process: part of what ran
+            note += f"; {k}={v}"
         if r.get("process_seconds") and "from process launch" not in note and "process's start" not in note:
             note += f"; {r['process_seconds']:.1f} s from process launch"
         lines.append(f"| {r['body']} | {r['target']} | {machine(r['device'])} | "

@@ -94,7 +94,8 @@ def test_mgu_backward_ab_times_both_variants_and_finds_the_same_gradient(monkeyp
     assert row["written_out"]["forward_ms"] == row["autodiff"]["grad_ms"] == pytest.approx(500.0)
 
 
-def test_a_time_to_target_row_of_a_fresh_process_names_its_cache_and_counts_from_launch(tmp_path):
+def test_a_time_to_target_row_of_a_fresh_process_names_its_cache_and_counts_from_launch(tmp_path, monkeypatch):
+    monkeypatch.setenv("XLA_PYTHON_CLIENT_PREALLOCATE", "false")  # inherited, and recorded in the row
     tiny = {"iterations": 2, "eval_every": 1, "batch_size": 4, "val_episodes": 8, "memory_nodes": 2, "hidden": [8, 3]}
     row = bench.time_to_target_process(5.0, "analytic", 120, tiny, compile_cache=str(tmp_path / "c"), label="cold",
                                        seed=3)
@@ -109,6 +110,8 @@ def test_a_time_to_target_row_of_a_fresh_process_names_its_cache_and_counts_from
     assert row["process_seconds"] > row["seconds"] > 0  # the launch and the imports come first
     assert row["process_cpu_seconds"] > 0.5  # at least the imports and a compile
     assert any((tmp_path / "c").iterdir())
+    assert row["xla_environment"]["XLA_PYTHON_CLIENT_PREALLOCATE"] == "false"
+    assert set(row["xla_environment"]) <= set(bench.XLA_ENVIRONMENT)
 
 
 def test_the_bench_scripts_overrides_parse_each_fields_type_and_refuse_bad_ones(script):

@@ -268,6 +268,31 @@ def test_the_sweep_scripts_fresh_scores_are_the_final_parameters_on_a_drawn_set(
     assert e.value.code == 2 and "argument --fresh: expected an integer >= 0, got -3" in capsys.readouterr().err
 
 
+def test_the_sweep_scripts_stop_at_records_each_seeds_first_iteration_there_and_stops_when_all_got_there(
+        tmp_path, capsys):
+    """scripts/sweep_organism.py --stop-at R: each seed's first validation at or above R (None: never),
+    seed by seed, and the entry stops once every seed has been there (a target every seed meets at
+    once stops after the first chunk of a longer schedule)."""
+    import importlib.util
+
+    root = Path(__file__).resolve().parents[1]
+    spec = importlib.util.spec_from_file_location("sweep", root / "scripts" / "sweep_organism.py")
+    script = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(script)
+    # seed 0 first reaches 3 at iteration 4, seed 1 at 2 (and falls back later): first times, not the last
+    assert script.first_reached([2, 4, 6], [[1.0, 5.0], [3.0, 6.0], [7.0, 2.0]], 3.0) == [4, 2]
+    assert script.first_reached([2, 4, 6], [[1.0, 5.0], [3.0, 6.0], [7.0, 2.0]], 6.5) == [6, None]
+    entry = {"name": "tiny", "seeds": [0, 1], "org": {"memory_nodes": 2},
+             "train": {"iterations": 8, "eval_every": 2, "batch_size": 8, "val_episodes": 16, "monitor_episodes": 8,
+                       "rollback": None}}
+    (tmp_path / "spec.json").write_text(json.dumps([entry]))
+    out = tmp_path / "out.json"
+    assert script.main([str(tmp_path / "spec.json"), "--stop-at=-1e9", "--out", str(out)]) == 0
+    (r,) = json.loads(out.read_text())
+    assert r["iteration"] == [2] and r["first_reached"] == {"value": -1e9, "iterations": [2, 2]}
+    assert r["train_config"]["iterations"] == 8 and "first -1000000000.0 at [2, 2]" in capsys.readouterr().out
+
+
 def test_the_baselines_script_gives_every_agent_of_an_env_one_budget_and_filters_agents(tmp_path, capsys, monkeypatch):
     """scripts/reproduce_baselines.py: every run of one env has the same budget (environment steps
     and seeds: issue 15's rule); --algos runs only the agents it names and refuses an unknown one

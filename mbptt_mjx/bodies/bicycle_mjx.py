@@ -190,7 +190,7 @@ class MJXBicycleBody:
         m.opt.iterations, m.opt.ls_iterations = solver_iterations, ls_iterations
         self.mj_model = m  # CPU model (rendering, checks)
         self.model = mjx.put_model(m, impl="jax")
-        self._data0 = mjx.make_data(self.model)
+        self._data0 = jax.jit(lambda: mjx.make_data(self.model))()  # one compiled call, not one per field
         dtype = self._data0.qpos.dtype
         self.ids = {a: m.actuator(a).id for a in ("steer", "lean", "drive")}
         self.qadr = {j: int(m.jnt_qposadr[m.joint(j).id]) for j in ("lean", "steer")}

@@ -203,7 +203,10 @@ class MJXPointMassBody:
                              f"or the euler or implicitfast integrator")
         self.mj_model = m  # CPU model, for rendering and checks
         self.model = mjx.put_model(m, impl="jax")
-        self._data0 = mjx.make_data(self.model)  # template; its derived fields are recomputed each step
+        # template; its derived fields are recomputed each step. One compiled call: op by op,
+        # make_data's ~90 fields each compile (or load from the cache) a program of their own,
+        # about a second of a GPU run's start-up.
+        self._data0 = jax.jit(lambda: mjx.make_data(self.model))()
         self._qpos_idx = _index(self.qpos_adr, m.nq)
         self._dof_idx = _index(self.dof_adr, m.nv)
         self._act_idx = _index(self.act_ids, m.nu)

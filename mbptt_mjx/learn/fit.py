@@ -47,6 +47,13 @@ class History:
         return dataclasses.asdict(self)
 
 
+@jax.jit
+def all_finite(tree: Any) -> jax.Array:
+    """Whether every element of every leaf of `tree` is finite: one compiled call (leaf by
+    leaf, each check would dispatch, and at start-up compile or load, programs of its own)."""
+    return jnp.all(jnp.stack([jnp.all(jnp.isfinite(x)) for x in jax.tree_util.tree_leaves(tree)]))
+
+
 def stop_at(value: float) -> Hook:
     """Early stopping: stop once every seed's last validation reward reaches `value`."""
 
@@ -137,7 +144,7 @@ def fit(
         while it < cfg.iterations:
             n = min(cfg.eval_every, cfg.iterations - it)
             new_ts, train_ret = chunk(ts, n)
-            if not all(bool(jnp.all(jnp.isfinite(x))) for x in jax.tree_util.tree_leaves(new_ts.params)):
+            if not bool(all_finite(new_ts.params)):
                 saved = out_dir is not None and ckpt.list_checkpoints(out_dir)
                 kept = "the last good checkpoint is kept" if saved else "no checkpoint had been written yet"
                 raise NonFiniteError(f"parameters became NaN/inf between iterations {it} and {it + n}; "

@@ -15,6 +15,7 @@ many (`devices`: how many of `jax.devices()`, default all).
 
 from __future__ import annotations
 
+import functools
 from typing import Any, Callable, NamedTuple, Sequence
 
 import jax
@@ -307,9 +308,14 @@ def guard_update(gs: GuardState, ts: TrainState, score: np.ndarray, drop: float
 
 def where_seeds(mask: np.ndarray, a: Any, b: Any, floats_only: bool = False) -> Any:
     """Seed-stacked tree: seed k from `a` where mask[k], else from `b` (with
-    `floats_only`, integer leaves always from `b`)."""
-    m = jnp.asarray(mask)
+    `floats_only`, integer leaves always from `b`). One compiled call: leaf by leaf,
+    op by op, the guard's two picks after every chunk would each dispatch (and at
+    start-up compile or load) a program per leaf."""
+    return _where_seeds(jnp.asarray(mask), a, b, floats_only)
 
+
+@functools.partial(jax.jit, static_argnums=3)
+def _where_seeds(m: jax.Array, a: Any, b: Any, floats_only: bool) -> Any:
     def pick(x, y):
         if floats_only and not jnp.issubdtype(x.dtype, jnp.floating):
             return y
