@@ -42,7 +42,7 @@ OUT = ROOT / "assets" / "baselines"
 # of the off-policy agents' 3,000-step rounds (SAC: about 8 ms per step on one core here, 12 min per seed).
 MAZE_STEPS, ORGANISM_STEPS = 30_000, 90_000
 RUNS = (
-    [BaselineConfig(env="maze", algo=a, maze=m, memory=mem, timesteps=MAZE_STEPS, seeds=2, eval_every=5_000)
+    [BaselineConfig(env="maze", algo=a, maze=m, memory=mem, timesteps=MAZE_STEPS, seeds=3, eval_every=5_000)
      for m in MAZES for mem in ("table", "none") for a in ("ppo", "a2c", "dqn")]
     + [BaselineConfig(env="organism", algo=a, task=t, memory="none" if t == "fixed" else "mgu", seeds=3,
                       timesteps=ORGANISM_STEPS, eval_every=9_000)
@@ -83,9 +83,20 @@ def is_done(cfg: BaselineConfig, path: Path) -> bool:
     return (done["timesteps"], done["seeds"], done.get("lr")) == (cfg.timesteps, cfg.seeds, cfg.lr)
 
 
+def seeds_to_add(cfg: BaselineConfig, path: Path) -> int:
+    """How many seeds `path` already holds of `cfg`'s run when it is the same run (budget,
+    rate, first seed) with fewer seeds: the missing ones can be trained alone and merged
+    (sb3.merge_results); 0 when there is no such file."""
+    if not path.exists():
+        return 0
+    done = json.loads(path.read_text())["config"]
+    same = (done["timesteps"], done.get("lr"), done.get("first_seed", 0)) == (cfg.timesteps, cfg.lr, cfg.first_seed)
+    return done["seeds"] if same and done["seeds"] < cfg.seeds else 0
+
+
 def run_baselines(only: str | None, dry: bool, runs: list[BaselineConfig] = RUNS, folder: Path | None = None,
                   algos: list[str] | None = None) -> None:
-    from mbptt_mjx.baselines.sb3 import run_baseline
+    from mbptt_mjx.baselines.sb3 import merge_results, run_baseline
     from mbptt_mjx.checkpoint import atomic_write_json
 
     for cfg in runs:
@@ -95,14 +106,21 @@ def run_baselines(only: str | None, dry: bool, runs: list[BaselineConfig] = RUNS
         if is_done(cfg, path):
             print(f"skip {path.name} (done)", file=sys.stderr)
             continue
+        have = seeds_to_add(cfg, path)  # a result with fewer seeds: train the missing ones only
+        todo = dataclasses.replace(cfg, first_seed=cfg.first_seed + have, seeds=cfg.seeds - have)
         if dry:
             print(f"would run {cfg.label()} ({cfg.timesteps:,} steps x {cfg.seeds} seeds"
-                  + ("" if cfg.lr is None else f", lr {cfg.lr:g}") + ")")
+                  + ("" if cfg.lr is None else f", lr {cfg.lr:g}")
+                  + (f"; seeds {todo.first_seed}-{todo.first_seed + todo.seeds - 1} added to the {have} done" if have else "")
+                  + ")")
             continue
         t0 = time.time()
         path.parent.mkdir(parents=True, exist_ok=True)
-        r = run_baseline(cfg)
+        r = run_baseline(todo)
         r["elapsed_s"] = time.time() - t0
+        if have:
+            r = merge_results([json.loads(path.read_text()), r])
+            r["elapsed_s"] = sum(p["elapsed_s"] or 0.0 for p in r["merged_from"])
         atomic_write_json(path, r)
         print(f"{path.name}: {r['final']['mean']:.2f} ± {r['final']['stderr']:.2f} ({r['elapsed_s']:.0f} s)",
               file=sys.stderr)

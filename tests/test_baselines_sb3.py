@@ -111,3 +111,40 @@ def test_cli_writes_the_result_file_and_prints_the_same_json(sb3, tmp_path, caps
     assert printed == written and written["config"]["memory"] == "none"
     check_schema(written, BaselineConfig(env="maze", algo="dqn", maze="small_corridor", memory="none",
                                          timesteps=200))
+
+
+def _result(first_seed: int, finals: list[float], steps=(0, 5, 10), **config) -> dict:
+    """A run_baseline-shaped result of seeds first_seed.. with the given final scores."""
+    n = len(finals)
+    return {"schema": "mbptt-baselines/1", "label": "maze-cross-table-ppo",
+            "config": {"algo": "ppo", "timesteps": 10, "seeds": n, "first_seed": first_seed, **config},
+            "hyperparameters": {"n_steps": 8},
+            "final": {"mean": sum(finals) / n, "stderr": 0.0, "per_seed": finals, "details": [{"k": f} for f in finals],
+                      "seeds": list(range(first_seed, first_seed + n))},
+            "curve": {"env_steps": list(steps), "mean": [], "per_seed": [[f + 2, f + 1, f] for f in finals],
+                      "wall_s": [[0.0, 1.0, 2.0] for _ in finals]},
+            "train_time_s": [2.0] * n, "machine": {"cpu": f"m{first_seed}"}, "versions": {}, "elapsed_s": 3.0 * n}
+
+
+def test_merged_seed_ranges_score_like_one_run_over_all_seeds_and_refuse_what_is_not_one_run():
+    from mbptt_mjx.baselines.sb3 import _stderr, merge_results
+
+    a, b = _result(0, [10.0, 20.0]), _result(2, [60.0])
+    del a["config"]["first_seed"]  # results written before first_seed existed start at seed 0
+    m = merge_results([a, b])
+    assert m["config"]["seeds"] == 3 and m["config"]["first_seed"] == 0
+    assert m["final"]["per_seed"] == [10.0, 20.0, 60.0] and m["final"]["seeds"] == [0, 1, 2]
+    assert m["final"]["mean"] == pytest.approx(30.0) and m["final"]["stderr"] == pytest.approx(_stderr([10, 20, 60]))
+    assert m["final"]["details"] == [{"k": 10.0}, {"k": 20.0}, {"k": 60.0}]
+    assert m["curve"]["mean"] == pytest.approx([32.0, 31.0, 30.0]) and len(m["curve"]["wall_s"]) == 3
+    assert m["train_time_s"] == [2.0, 2.0, 2.0]
+    assert [(p["first_seed"], p["seeds"], p["machine"]["cpu"]) for p in m["merged_from"]] == [(0, 2, "m0"), (2, 1, "m2")]
+    assert "elapsed_s" not in m  # the caller sums the parts' own
+    # a merged result merges again, keeping where each range ran
+    assert [p["first_seed"] for p in merge_results([m, _result(3, [0.0])])["merged_from"]] == [0, 2, 3]
+    with pytest.raises(ValueError, match=r"different runs: \['timesteps'\] differ"):
+        merge_results([_result(0, [1.0]), _result(1, [2.0], timesteps=20)])
+    with pytest.raises(ValueError, match="expected first seed 1, got 2"):
+        merge_results([_result(0, [1.0]), _result(2, [2.0])])
+    with pytest.raises(ValueError, match="different environment steps"):
+        merge_results([_result(0, [1.0]), _result(1, [2.0], steps=(0, 4, 10))])

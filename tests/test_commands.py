@@ -321,6 +321,18 @@ def test_the_baselines_script_gives_every_agent_of_an_env_one_budget_and_filters
     assert not script.is_done(cfg, path)
     path.write_text(json.dumps({"config": {"timesteps": cfg.timesteps, "seeds": cfg.seeds}}))
     assert script.is_done(cfg, path)
+    # a result of the same run with fewer seeds: only the missing seeds are trained, then merged
+    assert script.seeds_to_add(cfg, path) == 0
+    path.write_text(json.dumps({"config": {"timesteps": cfg.timesteps, "seeds": cfg.seeds - 1}}))
+    assert script.seeds_to_add(cfg, path) == cfg.seeds - 1
+    path.write_text(json.dumps({"config": {"timesteps": cfg.timesteps + 1, "seeds": 1}}))  # another budget
+    assert script.seeds_to_add(cfg, path) == 0
+    maze = next(c for c in script.RUNS if c.env == "maze")
+    (tmp_path / "results").mkdir(exist_ok=True)
+    script.result_path(maze).write_text(json.dumps({"config": {"timesteps": maze.timesteps, "seeds": 2}}))
+    assert script.main(["--only", "maze", "--algos", maze.algo, "--dry-run"]) == 0
+    assert (f"would run {maze.label()} ({maze.timesteps:,} steps x {maze.seeds} seeds; seeds 2-{maze.seeds - 1} "
+            f"added to the 2 done)") in capsys.readouterr().out.splitlines()
     # the learning-rate sweep: each run is a POE run of the main table but for its rate (and seed 0 alone),
     # in a folder of its rate, and a result of another rate is not taken as done
     import dataclasses

@@ -53,7 +53,8 @@ class BaselineConfig:
     memory_nodes: int = 20  # organism only: m, memory nodes
     action_scale: float = 5.0  # organism only: the env multiplies the agent's actions in [-1, 1] by this
     timesteps: int = 100_000  # environment steps of training per seed (the same budget for every agent)
-    seeds: int = 1  # seeds 0..K-1, trained one after the other
+    seeds: int = 1  # seeds first_seed..first_seed+K-1, trained one after the other
+    first_seed: int = 0  # the first of them (a later range adds seeds to an earlier result: sb3.merge_results)
     eval_every: int | None = None  # environment steps between evaluations of the learning curve (default: timesteps / 10)
     lr: float | None = None  # learning rate (default: the library default for the maze, 1e-3 for the organism as in the thesis)
     update_every: int = 3000  # organism, off-policy agents (sac, ddpg, td3): environment steps between updates, one gradient step per collected step (the thesis: 3,000 = BPTT's 100 x 30 steps per update)
@@ -79,6 +80,8 @@ class BaselineConfig:
             v = getattr(self, name)
             if not isinstance(v, int) or isinstance(v, bool) or v < 1:
                 raise ValueError(f"{name.replace('_', '-')} must be a positive integer, got {v!r}")
+        if not isinstance(self.first_seed, int) or isinstance(self.first_seed, bool) or self.first_seed < 0:
+            raise ValueError(f"first-seed must be a non-negative integer, got {self.first_seed!r}")
         if self.eval_every is not None and (not isinstance(self.eval_every, int) or self.eval_every < 1):
             raise ValueError(f"eval-every must be a positive integer, got {self.eval_every!r}")
         if self.lr is not None and not self.lr > 0:

@@ -187,7 +187,7 @@ def run_baseline(cfg: BaselineConfig, progress: bool = True) -> dict[str, Any]:
 
     per_seed, details, curves, train_time = [], [], [], []
     try:
-        for seed in range(cfg.seeds):
+        for seed in range(cfg.first_seed, cfg.first_seed + cfg.seeds):
             env = make_gym_env(cfg)
             model = make_model(cfg, env, seed)
             cb = Curve()
@@ -214,10 +214,53 @@ def run_baseline(cfg: BaselineConfig, progress: bool = True) -> dict[str, Any]:
         "hyperparameters": hyperparameters(cfg),
         "metric": metric,
         "final": {"mean": float(np.mean(per_seed)), "stderr": _stderr(per_seed), "per_seed": per_seed,
-                  "details": details},
+                  "details": details, "seeds": list(range(cfg.first_seed, cfg.first_seed + cfg.seeds))},
         "curve": {"env_steps": curves[0].steps[:n_points], "mean": [float(v) for v in np.mean(per_seed_curve, 0)],
                   "per_seed": per_seed_curve, "wall_s": [c.wall[:n_points] for c in curves]},
         "train_time_s": train_time,
         "machine": machine(),
         "versions": versions(),
+    }
+
+
+def merge_results(parts: list[dict[str, Any]]) -> dict[str, Any]:
+    """One result from results of the same run over consecutive seed ranges (each a
+    :func:`run_baseline` result, in seed order: seeds 0-1, then 2, ...): the seeds' final
+    scores, details, curves and training times side by side, the mean and standard error
+    over all of them, `config` with the whole range, and `merged_from` saying which range ran
+    where and when (machine, versions, elapsed seconds). Results of different runs (any
+    config field but the seed range), a gap or an overlap between the ranges, or curves
+    scored at different steps are refused."""
+    if not parts:
+        raise ValueError("nothing to merge")
+    first = parts[0]["config"]
+    at = first.get("first_seed", 0)
+    for r in parts:
+        c = r["config"]
+        other = {k for k in set(c) | set(first) if k not in ("seeds", "first_seed") and c.get(k) != first.get(k)}
+        if other:
+            raise ValueError(f"cannot merge results of different runs: {sorted(other)} differ")
+        if c.get("first_seed", 0) != at:
+            raise ValueError(f"seed ranges must follow each other: expected first seed {at}, "
+                             f"got {c.get('first_seed', 0)}")
+        at += c["seeds"]
+    n = min(len(r["curve"]["env_steps"]) for r in parts)
+    steps = parts[0]["curve"]["env_steps"][:n]
+    if any(r["curve"]["env_steps"][:n] != steps for r in parts):
+        raise ValueError("the learning curves were scored at different environment steps")
+    cat = lambda f: [x for r in parts for x in f(r)]  # noqa: E731 - the seeds of every part, in order
+    per_seed = cat(lambda r: r["final"]["per_seed"])
+    curves = cat(lambda r: [c[:n] for c in r["curve"]["per_seed"]])
+    c0 = first.get("first_seed", 0)
+    return {
+        **{k: v for k, v in parts[0].items() if k not in ("elapsed_s", "merged_from")},
+        "config": {**first, "first_seed": c0, "seeds": at - c0},
+        "final": {"mean": float(np.mean(per_seed)), "stderr": _stderr(per_seed), "per_seed": per_seed,
+                  "details": cat(lambda r: r["final"]["details"]), "seeds": list(range(c0, at))},
+        "curve": {"env_steps": steps, "mean": [float(v) for v in np.mean(curves, 0)], "per_seed": curves,
+                  "wall_s": cat(lambda r: [w[:n] for w in r["curve"]["wall_s"]])},
+        "train_time_s": cat(lambda r: r["train_time_s"]),
+        "merged_from": cat(lambda r: r.get("merged_from") or [
+            {"first_seed": r["config"].get("first_seed", 0), "seeds": r["config"]["seeds"],
+             "machine": r.get("machine"), "versions": r.get("versions"), "elapsed_s": r.get("elapsed_s")}]),
     }
