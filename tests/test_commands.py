@@ -268,6 +268,31 @@ def test_the_sweep_scripts_fresh_scores_are_the_final_parameters_on_a_drawn_set(
     assert e.value.code == 2 and "argument --fresh: expected an integer >= 0, got -3" in capsys.readouterr().err
 
 
+def test_the_sweep_scripts_stop_at_records_each_seeds_first_iteration_there_and_stops_when_all_got_there(
+        tmp_path, capsys):
+    """scripts/sweep_organism.py --stop-at R: each seed's first validation at or above R (None: never),
+    seed by seed, and the entry stops once every seed has been there (a target every seed meets at
+    once stops after the first chunk of a longer schedule)."""
+    import importlib.util
+
+    root = Path(__file__).resolve().parents[1]
+    spec = importlib.util.spec_from_file_location("sweep", root / "scripts" / "sweep_organism.py")
+    script = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(script)
+    # seed 0 first reaches 3 at iteration 4, seed 1 at 2 (and falls back later): first times, not the last
+    assert script.first_reached([2, 4, 6], [[1.0, 5.0], [3.0, 6.0], [7.0, 2.0]], 3.0) == [4, 2]
+    assert script.first_reached([2, 4, 6], [[1.0, 5.0], [3.0, 6.0], [7.0, 2.0]], 6.5) == [6, None]
+    entry = {"name": "tiny", "seeds": [0, 1], "org": {"memory_nodes": 2},
+             "train": {"iterations": 8, "eval_every": 2, "batch_size": 8, "val_episodes": 16, "monitor_episodes": 8,
+                       "rollback": None}}
+    (tmp_path / "spec.json").write_text(json.dumps([entry]))
+    out = tmp_path / "out.json"
+    assert script.main([str(tmp_path / "spec.json"), "--stop-at=-1e9", "--out", str(out)]) == 0
+    (r,) = json.loads(out.read_text())
+    assert r["iteration"] == [2] and r["first_reached"] == {"value": -1e9, "iterations": [2, 2]}
+    assert r["train_config"]["iterations"] == 8 and "first -1000000000.0 at [2, 2]" in capsys.readouterr().out
+
+
 def test_the_baselines_script_gives_every_agent_of_an_env_one_budget_and_filters_agents(tmp_path, capsys, monkeypatch):
     """scripts/reproduce_baselines.py: every run of one env has the same budget (environment steps
     and seeds: issue 15's rule); --algos runs only the agents it names and refuses an unknown one
@@ -296,6 +321,18 @@ def test_the_baselines_script_gives_every_agent_of_an_env_one_budget_and_filters
     assert not script.is_done(cfg, path)
     path.write_text(json.dumps({"config": {"timesteps": cfg.timesteps, "seeds": cfg.seeds}}))
     assert script.is_done(cfg, path)
+    # a result of the same run with fewer seeds: only the missing seeds are trained, then merged
+    assert script.seeds_to_add(cfg, path) == 0
+    path.write_text(json.dumps({"config": {"timesteps": cfg.timesteps, "seeds": cfg.seeds - 1}}))
+    assert script.seeds_to_add(cfg, path) == cfg.seeds - 1
+    path.write_text(json.dumps({"config": {"timesteps": cfg.timesteps + 1, "seeds": 1}}))  # another budget
+    assert script.seeds_to_add(cfg, path) == 0
+    maze = next(c for c in script.RUNS if c.env == "maze")
+    (tmp_path / "results").mkdir(exist_ok=True)
+    script.result_path(maze).write_text(json.dumps({"config": {"timesteps": maze.timesteps, "seeds": 2}}))
+    assert script.main(["--only", "maze", "--algos", maze.algo, "--dry-run"]) == 0
+    assert (f"would run {maze.label()} ({maze.timesteps:,} steps x {maze.seeds} seeds; seeds 2-{maze.seeds - 1} "
+            f"added to the 2 done)") in capsys.readouterr().out.splitlines()
     # the learning-rate sweep: each run is a POE run of the main table but for its rate (and seed 0 alone),
     # in a folder of its rate, and a result of another rate is not taken as done
     import dataclasses
