@@ -278,7 +278,7 @@ def time_to_target(target: float, body: str, max_seconds: float, overrides: dict
 
 
 # Environment variables that change a GPU process's start-up: XLA_PYTHON_CLIENT_PREALLOCATE=false
-# skips reserving 75% of the card's memory at the first operation (about 0.9 s on one H100,
+# skips reserving most of the card's memory at the first operation (about 1 s on one H100,
 # docs/organism.md), the others change what is compiled and how it is loaded.
 XLA_ENVIRONMENT = ("XLA_PYTHON_CLIENT_PREALLOCATE", "XLA_PYTHON_CLIENT_MEM_FRACTION", "XLA_FLAGS",
                    "CUDA_MODULE_LOADING", "JAX_PLATFORMS")

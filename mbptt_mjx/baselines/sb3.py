@@ -234,7 +234,7 @@ def merge_results(parts: list[dict[str, Any]]) -> dict[str, Any]:
     if not parts:
         raise ValueError("nothing to merge")
     first = parts[0]["config"]
-    at = first.get("first_seed", 0)
+    c0 = at = first.get("first_seed", 0)  # the range's first seed; `at`: the next part's
     for r in parts:
         c = r["config"]
         other = {k for k in set(c) | set(first) if k not in ("seeds", "first_seed") and c.get(k) != first.get(k)}
@@ -251,7 +251,6 @@ def merge_results(parts: list[dict[str, Any]]) -> dict[str, Any]:
     cat = lambda f: [x for r in parts for x in f(r)]  # noqa: E731 - the seeds of every part, in order
     per_seed = cat(lambda r: r["final"]["per_seed"])
     curves = cat(lambda r: [c[:n] for c in r["curve"]["per_seed"]])
-    c0 = first.get("first_seed", 0)
     return {
         **{k: v for k, v in parts[0].items() if k not in ("elapsed_s", "merged_from")},
         "config": {**first, "first_seed": c0, "seeds": at - c0},

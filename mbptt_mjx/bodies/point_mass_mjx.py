@@ -204,8 +204,7 @@ class MJXPointMassBody:
         self.mj_model = m  # CPU model, for rendering and checks
         self.model = mjx.put_model(m, impl="jax")
         # template; its derived fields are recomputed each step. One compiled call: op by op,
-        # make_data's ~90 fields each compile (or load from the cache) a program of their own,
-        # about a second of a GPU run's start-up.
+        # make_data's 89 fields would each compile (or load from the cache) a program of their own
         self._data0 = jax.jit(lambda: mjx.make_data(self.model))()
         self._qpos_idx = _index(self.qpos_adr, m.nq)
         self._dof_idx = _index(self.dof_adr, m.nv)

@@ -15,7 +15,6 @@ many (`devices`: how many of `jax.devices()`, default all).
 
 from __future__ import annotations
 
-import functools
 from typing import Any, Callable, NamedTuple, Sequence
 
 import jax
@@ -299,29 +298,29 @@ def guard_update(gs: GuardState, ts: TrainState, score: np.ndarray, drop: float
     """
     score = np.asarray(score)
     fell = score < gs.best_value - drop
-    ts = where_seeds(fell, gs.best, ts, floats_only=True)
+    ts = _where_seeds_compiled(fell, gs.best, ts, floats_only=True)
     score = np.where(fell, gs.best_value, score)
     better = score > gs.best_value
-    gs = GuardState(where_seeds(better, ts, gs.best), np.where(better, score, gs.best_value))
+    gs = GuardState(_where_seeds_compiled(better, ts, gs.best), np.where(better, score, gs.best_value))
     return gs, ts, score, fell
 
 
 def where_seeds(mask: np.ndarray, a: Any, b: Any, floats_only: bool = False) -> Any:
     """Seed-stacked tree: seed k from `a` where mask[k], else from `b` (with
-    `floats_only`, integer leaves always from `b`). One compiled call: leaf by leaf,
-    op by op, the guard's two picks after every chunk would each dispatch (and at
-    start-up compile or load) a program per leaf."""
-    return _where_seeds(jnp.asarray(mask), a, b, floats_only)
+    `floats_only`, integer leaves always from `b`)."""
+    m = jnp.asarray(mask)
 
-
-@functools.partial(jax.jit, static_argnums=3)
-def _where_seeds(m: jax.Array, a: Any, b: Any, floats_only: bool) -> Any:
     def pick(x, y):
         if floats_only and not jnp.issubdtype(x.dtype, jnp.floating):
             return y
         return jnp.where(m.reshape(m.shape + (1,) * (x.ndim - 1)), x, y)
 
     return jax.tree_util.tree_map(pick, a, b)
+
+
+# The guard's picks as one compiled call each: leaf by leaf, op by op, the two picks after every
+# chunk would each dispatch (and at start-up compile or load) a program per leaf.
+_where_seeds_compiled = jax.jit(where_seeds, static_argnames="floats_only")
 
 
 def unstack(tree: Any, i: int) -> Any:
