@@ -42,19 +42,16 @@ is; this keeps float32 precise on the 1 km task).
 
 from __future__ import annotations
 
-import contextlib
 import math
-import sys
 from typing import NamedTuple
 
 import jax
 import jax.numpy as jnp
 import numpy as np
 
-with contextlib.redirect_stdout(sys.stderr):  # mujoco.mjx prints a Warp notice on stdout
-    from mujoco import mjx
-
 from mbptt_mjx.bodies import bicycle_mjcf as mjcf_bike
+from mbptt_mjx.bodies import mjx_device
+from mbptt_mjx.bodies.mjx_device import mjx
 from mbptt_mjx.bodies.randlov import BikeState, heading
 from mbptt_mjx.env import safe_norm
 
@@ -189,8 +186,7 @@ class MJXBicycleBody:
         d = bicycle_linear.settle(m, self.speed)
         m.opt.iterations, m.opt.ls_iterations = solver_iterations, ls_iterations
         self.mj_model = m  # CPU model (rendering, checks)
-        self.model = mjx.put_model(m, impl="jax")
-        self._data0 = jax.jit(lambda: mjx.make_data(self.model))()  # one compiled call, not one per field
+        self.model, self._data0 = mjx_device.put(m)
         dtype = self._data0.qpos.dtype
         self.ids = {a: m.actuator(a).id for a in ("steer", "lean", "drive")}
         self.qadr = {j: int(m.jnt_qposadr[m.joint(j).id]) for j in ("lean", "steer")}

@@ -37,7 +37,6 @@ so MJX has no contacts and the constraint solver never runs.
 
 from __future__ import annotations
 
-import contextlib
 import sys
 from pathlib import Path
 from typing import NamedTuple
@@ -46,11 +45,8 @@ import jax
 import jax.numpy as jnp
 import mujoco
 
-with contextlib.redirect_stdout(sys.stderr):
-    # mujoco.mjx prints "Failed to import warp" on stdout when Warp is absent
-    # (we use the JAX implementation); keep stdout for `--json` output.
-    from mujoco import mjx
-
+from mbptt_mjx.bodies import mjx_device
+from mbptt_mjx.bodies.mjx_device import mjx
 from mbptt_mjx.bodies.point_mass import thesis_velocity
 
 def _model_path(name: str) -> Path:
@@ -202,10 +198,7 @@ class MJXPointMassBody:
                              f"{self.kv * m.opt.timestep / self.mass:g} (needs < 2.5): use more substeps, "
                              f"or the euler or implicitfast integrator")
         self.mj_model = m  # CPU model, for rendering and checks
-        self.model = mjx.put_model(m, impl="jax")
-        # template; its derived fields are recomputed each step. One compiled call: op by op,
-        # make_data's 89 fields would each compile (or load from the cache) a program of their own
-        self._data0 = jax.jit(lambda: mjx.make_data(self.model))()
+        self.model, self._data0 = mjx_device.put(m)  # the template's derived fields are recomputed each step
         self._qpos_idx = _index(self.qpos_adr, m.nq)
         self._dof_idx = _index(self.dof_adr, m.nv)
         self._act_idx = _index(self.act_ids, m.nu)
