@@ -344,3 +344,32 @@ def test_the_goal_is_reached_on_its_radius():
         assert not bool(s.task.reached)
         s = env.step(s, jnp.zeros(2))
         assert bool(s.task.reached) == want
+
+
+def test_no_gradient_crosses_a_terminating_fall():
+    """With `terminate` the return's gradient with respect to every action after the step that ends the
+    ride is exactly zero, and not before it: a fall cuts the gradient (what BPTT from scratch through the
+    MJX bicycle needs, docs/bicycle_mjx.md). Without it the fallen bicycle's later steps still send a
+    gradient back (catches a freeze that lets the discarded step's gradient through, or none at all)."""
+    start, goal = phys.initial_state(P, omega=0.3), jnp.array([0.0, 30.0])
+
+    def grads(terminate):
+        _, env = make(terminate=terminate, horizon=40)
+
+        def ret(actions):
+            def body(s, a):
+                s = env.step(s, a)
+                return s, (s.reward, s.done)
+            _, (r, done) = jax.lax.scan(body, env.reset_to(start, goal), actions)
+            return jnp.sum(r), done
+        actions = jnp.full((40, 2), 0.1)
+        g, done = jax.grad(ret, has_aux=True)(actions)
+        return np.asarray(g), np.asarray(done)
+
+    g, done = grads(True)
+    end = int(np.argmax(done))  # the step whose action ended the ride
+    assert done.any() and 0 < end < 30 and done[end:].all() and not done[:end].any()
+    assert not g[end + 1:].any()  # after the fall: nothing
+    assert np.abs(g[: end + 1]).sum() > 0  # up to it: the ride's gradient
+    g_on, _ = grads(False)
+    assert np.abs(g_on[end + 1:]).sum() > 0
