@@ -20,6 +20,16 @@ FAST = ["--task", "fixed", "--memory", "none", "--hidden", "6", "--steps", "10",
         "--eval-every", "10", "--val-episodes", "32", "--no-progress", "--no-figures"]
 
 
+def load_script(name: str):
+    """scripts/NAME.py loaded as a module (the scripts are not a package)."""
+    import importlib.util
+
+    spec = importlib.util.spec_from_file_location(name, Path(__file__).resolve().parents[1] / "scripts" / f"{name}.py")
+    script = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(script)
+    return script
+
+
 def run_cli(capsys, *args):
     code = main([str(a) for a in args])
     out, err = capsys.readouterr()
@@ -239,12 +249,7 @@ def test_the_sweep_scripts_fresh_scores_are_the_final_parameters_on_a_drawn_set(
     episodes drawn from S and from T: with the validation set's own seed and size it must repeat the final
     validation reward seed for seed (catches the initial or another seed's parameters scored, or
     another sample drawn); a bad --fresh is refused naming it."""
-    import importlib.util
-
-    root = Path(__file__).resolve().parents[1]
-    spec = importlib.util.spec_from_file_location("sweep", root / "scripts" / "sweep_organism.py")
-    script = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(script)
+    script = load_script("sweep_organism")
     val_seed, n = TrainConfig().val_seed, 16
     entry = {"name": "tiny", "seeds": [0, 1], "org": {"memory_nodes": 2},
              "train": {"iterations": 4, "eval_every": 2, "batch_size": 8, "val_episodes": n, "monitor_episodes": 8,
@@ -273,12 +278,7 @@ def test_the_sweep_scripts_stop_at_records_each_seeds_first_iteration_there_and_
     """scripts/sweep_organism.py --stop-at R: each seed's first validation at or above R (None: never),
     seed by seed, and the entry stops once every seed has been there (a target every seed meets at
     once stops after the first chunk of a longer schedule)."""
-    import importlib.util
-
-    root = Path(__file__).resolve().parents[1]
-    spec = importlib.util.spec_from_file_location("sweep", root / "scripts" / "sweep_organism.py")
-    script = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(script)
+    script = load_script("sweep_organism")
     # seed 0 first reaches 3 at iteration 4, seed 1 at 2 (and falls back later): first times, not the last
     assert script.first_reached([2, 4, 6], [[1.0, 5.0], [3.0, 6.0], [7.0, 2.0]], 3.0) == [4, 2]
     assert script.first_reached([2, 4, 6], [[1.0, 5.0], [3.0, 6.0], [7.0, 2.0]], 6.5) == [6, None]
@@ -298,12 +298,7 @@ def test_the_baselines_script_gives_every_agent_of_an_env_one_budget_and_filters
     and seeds: issue 15's rule); --algos runs only the agents it names and refuses an unknown one
     naming it; a result file of another budget (more seeds) is not taken as done; the learning-rate
     sweep differs from the main runs in the rate alone."""
-    import importlib.util
-
-    root = Path(__file__).resolve().parents[1]
-    spec = importlib.util.spec_from_file_location("reproduce_baselines", root / "scripts" / "reproduce_baselines.py")
-    script = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(script)
+    script = load_script("reproduce_baselines")
     for env in ("maze", "organism"):
         budgets = {(c.timesteps, c.seeds) for c in script.RUNS if c.env == env}
         assert len(budgets) == 1, (env, budgets)
