@@ -128,7 +128,13 @@ def time_to_target_table() -> str:
                 "bench/organism_fast/ttt_cpu_defaults_seed0.json", "bench/organism_fast/ttt_cpu_fast_seeds0-2.json",
                 "bench/organism_fast/ttt_h100_defaults_seed0.json", "bench/organism_fast/ttt_h100_fast_unroll5_seeds0-4.json",
                 "bench/organism_fast/ttt_h100_fast_unroll5_noprealloc_seeds0-2.json",
-                "bench/organism_fast/ttt_h100_mjx_fast_noprealloc_seeds0-2.json"):
+                "bench/organism_fast/ttt_h100_mjx_fast_noprealloc_seeds0-2.json",
+                # batch 1,000 at lr 2e-2 on a GPU (docs/organism.md, "Faster to 23.88 on a GPU"); one
+                # machine per call, each with its baseline (call 3 ran a variant not kept: not here)
+                "bench/organism_fast/gpu_screen_h100/call1_ttt_setting.json",
+                "bench/organism_fast/gpu_screen_h100/call1_ttt_batch1000_lr2e-2.json",
+                "bench/organism_fast/gpu_screen_h100/call2_ttt_setting.json",
+                "bench/organism_fast/gpu_screen_h100/call2_ttt_batch1000_lr2e-2.json"):
         runs += [(r, rel) for r in _load(rel)["time_to_target"]]
     for r, rel in runs:
         o = r.get("overrides") or {}
