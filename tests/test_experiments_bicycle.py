@@ -221,6 +221,12 @@ def test_the_progress_bound_rides_the_turn_then_straight_path(capsys):
     want = (D - t + (L - r * theta)) / L
     assert script.mean_progress_ratio(v, D, lean, goal_angle_deg=90.0, angles=1) == pytest.approx(want, abs=2e-3)
     assert script.mean_progress_ratio(v, D, 6.0) < script.mean_progress_ratio(v, D, 10.0)
+    # the seconds spent leaning: none for the goal ahead, the arc's r theta / v for the goal 90 degrees off
+    assert script.ride(v, D, lean, goal_angle_deg=0.0, angles=1)[1][0] == 0.0
+    assert script.ride(v, D, lean, goal_angle_deg=90.0, angles=1)[1][0] == pytest.approx(r * theta / v, abs=0.01)
+    # the task's lean barrier: flat to 6 degrees (pi/30), tanh((9/6 - 1)^8) at 9
+    assert script.lean_penalty_per_step(5.9) == 0.0
+    assert script.lean_penalty_per_step(9.0) == pytest.approx(math.tanh(0.5 ** 8), rel=1e-5)
     with pytest.raises(ValueError, match="lean_deg must be between 0 and 90 degrees, got 95"):
         script.mean_progress_ratio(v, D, 95)
     for argv, msg in ((["--cases", "5:54,3"], "argument --cases: expected comma-separated speed:distance pairs, got "
