@@ -27,6 +27,7 @@ import math
 import os
 import socket
 import sys
+import time
 from pathlib import Path
 from typing import Any, Mapping
 
@@ -116,6 +117,12 @@ class RunLock:
                 fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
             except OSError as e:
                 holder = _read_info(fd)
+                # the holder writes its record just after it takes the lock: a refusal that comes
+                # in between waits a moment for it, so that it can name the holder
+                deadline = time.monotonic() + 1.0
+                while holder is None and time.monotonic() < deadline:
+                    time.sleep(0.01)
+                    holder = _read_info(fd)
                 os.close(fd)
                 if e.errno in (errno.EWOULDBLOCK, errno.EAGAIN, errno.EACCES):
                     raise RunFolderError(

@@ -71,6 +71,26 @@ def test_two_processes_starting_together_get_one_owner(tmp_path):
     assert f"pid {winner.pid}" in refused
 
 
+def test_a_refusal_in_the_holders_first_moment_waits_for_its_record(tmp_path):
+    """A holder writes its record just after it takes the lock; a second process refused in between
+    (the race the two-process test above can hit) waits for the record and names the holder."""
+    import fcntl
+    import os
+    import threading
+
+    fd = os.open(tmp_path / rf.LOCK_NAME, os.O_RDWR | os.O_CREAT)
+    fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)  # locked, no record yet
+    late = threading.Timer(0.2, lambda: os.pwrite(fd, b'{"pid": 4242, "command": "late holder"}\n', 0))
+    late.start()
+    try:
+        with pytest.raises(rf.RunFolderError) as e:
+            rf.RunLock(tmp_path, command="second").acquire()
+    finally:
+        late.join()
+        os.close(fd)
+    assert "pid 4242" in str(e.value) and "late holder" in str(e.value)
+
+
 def test_lock_is_released_on_exception_and_when_its_process_ends(tmp_path):
     with pytest.raises(RuntimeError):
         with rf.RunLock(tmp_path):
