@@ -75,22 +75,30 @@ def lr_folder(lr: float) -> Path:
     return LR / f"lr_{lr:g}"
 
 
+def done_config(path: Path) -> dict | None:
+    """The config of the result at `path` (None when there is none yet); read once per question."""
+    return json.loads(path.read_text())["config"] if path.exists() else None
+
+
+def _run_of(done: dict) -> tuple:
+    """What makes two results the same run, seeds aside: budget, rate and first seed (a file
+    written before the first seed was recorded started at seed 0)."""
+    return done["timesteps"], done.get("lr"), done.get("first_seed", 0)
+
+
 def is_done(cfg: BaselineConfig, path: Path) -> bool:
-    """Whether `path` holds a result of `cfg`'s budget (timesteps and seeds)."""
-    if not path.exists():
-        return False
-    done = json.loads(path.read_text())["config"]
-    return (done["timesteps"], done["seeds"], done.get("lr")) == (cfg.timesteps, cfg.seeds, cfg.lr)
+    """Whether `path` holds a result of `cfg`'s run (budget, rate, first seed) with its seeds."""
+    done = done_config(path)
+    return done is not None and (_run_of(done), done["seeds"]) == (
+        (cfg.timesteps, cfg.lr, cfg.first_seed), cfg.seeds)
 
 
 def seeds_to_add(cfg: BaselineConfig, path: Path) -> int:
     """How many seeds `path` already holds of `cfg`'s run when it is the same run (budget,
     rate, first seed) with fewer seeds: the missing ones can be trained alone and merged
     (sb3.merge_results); 0 when there is no such file."""
-    if not path.exists():
-        return 0
-    done = json.loads(path.read_text())["config"]
-    same = (done["timesteps"], done.get("lr"), done.get("first_seed", 0)) == (cfg.timesteps, cfg.lr, cfg.first_seed)
+    done = done_config(path)
+    same = done is not None and _run_of(done) == (cfg.timesteps, cfg.lr, cfg.first_seed)
     return done["seeds"] if same and done["seeds"] < cfg.seeds else 0
 
 

@@ -316,6 +316,11 @@ def test_the_baselines_script_gives_every_agent_of_an_env_one_budget_and_filters
     assert not script.is_done(cfg, path)
     path.write_text(json.dumps({"config": {"timesteps": cfg.timesteps, "seeds": cfg.seeds}}))
     assert script.is_done(cfg, path)
+    # the same budget and seed count from another first seed is another run, not this one done
+    path.write_text(json.dumps({"config": {"timesteps": cfg.timesteps, "seeds": cfg.seeds, "first_seed": 5}}))
+    assert not script.is_done(cfg, path) and script.seeds_to_add(cfg, path) == 0
+    path.write_text(json.dumps({"config": {"timesteps": cfg.timesteps, "seeds": cfg.seeds, "first_seed": 0}}))
+    assert script.is_done(cfg, path)
     # a result of the same run with fewer seeds: only the missing seeds are trained, then merged
     assert script.seeds_to_add(cfg, path) == 0
     path.write_text(json.dumps({"config": {"timesteps": cfg.timesteps, "seeds": cfg.seeds - 1}}))
