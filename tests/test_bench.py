@@ -13,13 +13,9 @@ KEYS = {"system", "body", "batch", "steps", "device", "control_steps_per_s_forwa
 @pytest.fixture(scope="module")
 def script():
     """scripts/bench.py as a module (it is a script, not part of the package)."""
-    import importlib.util
-    from pathlib import Path
+    from script_loader import load_script
 
-    spec = importlib.util.spec_from_file_location("bench_script", Path(__file__).resolve().parents[1] / "scripts" / "bench.py")
-    module = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(module)
-    return module
+    return load_script("bench")
 
 
 def test_bench_rows_report_both_organism_bodies(monkeypatch):

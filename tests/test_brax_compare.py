@@ -2,17 +2,15 @@
 the recorder's times, targets and stops, the settings' checks and the script's errors.
 Needs neither Brax nor JAX (the training itself is the script's run, docs/baselines.md)."""
 
-import importlib.util
 import re
 import sys
-from pathlib import Path
 
 import pytest
 
 from mbptt_mjx.baselines.brax_compare import Recorder, apg_settings, ppo_settings, run_compare
 from mbptt_mjx.baselines.config import BraxCompareConfig
+from script_loader import load_script
 
-SCRIPT = Path(__file__).resolve().parents[1] / "scripts" / "compare_brax.py"
 
 
 def test_the_recorder_times_each_target_at_its_first_validation_without_validation_time():
@@ -69,10 +67,7 @@ def test_run_compare_refuses_an_unknown_learner_before_training():
 
 
 def _script():
-    spec = importlib.util.spec_from_file_location("compare_brax_script", SCRIPT)
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
-    return mod
+    return load_script("compare_brax")
 
 
 @pytest.mark.parametrize("argv, match", [

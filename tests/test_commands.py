@@ -15,19 +15,10 @@ import pytest
 from mbptt_mjx import checkpoint as ckpt
 from mbptt_mjx.cli import main
 from mbptt_mjx.learn.train import TrainConfig
+from script_loader import load_script
 
 FAST = ["--task", "fixed", "--memory", "none", "--hidden", "6", "--steps", "10", "--batch-size", "8",
         "--eval-every", "10", "--val-episodes", "32", "--no-progress", "--no-figures"]
-
-
-def load_script(name: str):
-    """scripts/NAME.py loaded as a module (the scripts are not a package)."""
-    import importlib.util
-
-    spec = importlib.util.spec_from_file_location(name, Path(__file__).resolve().parents[1] / "scripts" / f"{name}.py")
-    script = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(script)
-    return script
 
 
 def run_cli(capsys, *args):

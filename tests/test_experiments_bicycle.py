@@ -8,6 +8,7 @@ from mbptt_mjx.experiments.bicycle import BicycleConfig, default_train_config, e
 from mbptt_mjx.learn.fit import fit
 from mbptt_mjx.learn.train import make_train
 from mbptt_mjx.tasks.bicycle import BicycleTaskConfig
+from script_loader import load_script
 
 
 def test_short_bicycle_training_learns_to_stay_up_longer():
@@ -81,9 +82,7 @@ def test_a_linear_controller_rides_in_the_thesis_actor_and_starts_a_run(tmp_path
     torque is tanh of the linear controller, up to the near-silent hidden layers; the lean output
     stays near 0); the script's run folder is a start that `train --init-from` takes, every seed
     starting exactly from those parameters."""
-    import importlib.util
     import json
-    from pathlib import Path
 
     import jax
     import jax.numpy as jnp
@@ -108,10 +107,7 @@ def test_a_linear_controller_rides_in_the_thesis_actor_and_starts_a_run(tmp_path
     with pytest.raises(ValueError, match="7 gains for 6 observations"):
         linear_controller_params(exp, env, gains + [0.0, 0.0, 0.0])
 
-    root = Path(__file__).resolve().parents[1]
-    spec = importlib.util.spec_from_file_location("lin", root / "scripts" / "bicycle_linear_controllers.py")
-    script = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(script)
+    script = load_script("bicycle_linear_controllers")
     start = tmp_path / "lin"
     script.write_checkpoint(str(start), "analytic", [2.0, 2.5, 0.3, 0.3])
     with pytest.raises(FileExistsError, match="not empty"):
@@ -172,16 +168,11 @@ def test_the_linear_controller_scripts_grid_axes_and_speed_are_checked(capsys, t
     """`bicycle_linear_controllers.py --kp/--a/--b/--kd` take comma-separated numbers, and --speed needs
     an MJX body: a bad value is named before anything is ridden or written; the axes given are the
     grid ridden (not the script's defaults)."""
-    import importlib.util
     import json
-    from pathlib import Path
 
     import pytest
 
-    root = Path(__file__).resolve().parents[1]
-    spec = importlib.util.spec_from_file_location("lin", root / "scripts" / "bicycle_linear_controllers.py")
-    script = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(script)
+    script = load_script("bicycle_linear_controllers")
     for argv, msg in ((["--kp", "2,x"], "argument --kp: expected comma-separated numbers, got '2,x' (expected a "
                                         "finite number, got 'x')"),
                       (["--kd", ""], "argument --kd: expected one or more comma-separated numbers, got ''"),
@@ -202,16 +193,11 @@ def test_the_progress_bound_rides_the_turn_then_straight_path(capsys):
     """scripts/bicycle_progress_bound.py: a goal dead ahead scores 1 (all the ride is gained); a goal 90
     degrees off, turned toward on a 5 m circle and then ridden at, scores the closed form (the arc to
     the tangent point, then the tangent: D - t + (L - r theta) over L); a deeper lean scores more."""
-    import importlib.util
     import math
-    from pathlib import Path
 
     import pytest
 
-    root = Path(__file__).resolve().parents[1]
-    spec = importlib.util.spec_from_file_location("bound", root / "scripts" / "bicycle_progress_bound.py")
-    script = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(script)
+    script = load_script("bicycle_progress_bound")
     v, D, r = 2.78, 30.0, 5.0
     lean = math.degrees(math.atan(v ** 2 / (script.G * r)))
     assert script.mean_progress_ratio(v, D, lean, goal_angle_deg=0.0, angles=1) == pytest.approx(1.0, abs=1e-9)

@@ -53,11 +53,9 @@ def test_ci_runs_exactly_the_readmes_test_command():
 def test_machine_names_say_which_vector_extension_a_cpu_result_ran_with():
     """The 2-core machine was an AVX-512 host, later an AVX2 one: a table row names the one its file records
     (mbptt_mjx.host.cpu_vector_isa), and a file that records none stays "2-core CPU"."""
-    import importlib.util
+    from script_loader import load_script
 
-    spec = importlib.util.spec_from_file_location("readme_tables", SCRIPT)
-    tables = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(tables)
+    tables = load_script("readme_tables")
     assert tables.machine("cpu (2 cores, x86_64, avx2)") == "2-core CPU (AVX2)"
     assert tables.machine("cpu (2 cores, x86_64, avx512)") == "2-core CPU (AVX-512)"
     assert tables.machine("cpu (2 cores, x86_64)") == "2-core CPU"

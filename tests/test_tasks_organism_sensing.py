@@ -70,12 +70,11 @@ def test_bad_task_is_refused(kw, match):
 
 
 def test_script_writes_the_bounds_and_the_trained_seeds(tmp_path):
-    import importlib.util
     import json
 
-    spec = importlib.util.spec_from_file_location("sb", "scripts/organism_sensing_bound.py")
-    mod = importlib.util.module_from_spec(spec)
-    spec.loader.exec_module(mod)
+    from script_loader import load_script
+
+    mod = load_script("organism_sensing_bound")
     out = tmp_path / "b.json"
     assert mod.main(["--radii", "20", "--angles", "72", "--fine-radii", "40", "--fine-angles", "90", "--first-speeds", "0.01", "--second-step", "30",
                      "--out", str(out)]) == 0
