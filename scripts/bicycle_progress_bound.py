@@ -23,6 +23,7 @@ from mbptt_mjx.commands.options import finite_float, list_type
 
 G = 9.81  # m/s^2
 CONTROL_STEP = 0.01  # s: the task's control period (1,000 steps in 10 s)
+SECONDS = 10.0  # s: the task's ride
 
 
 def ride(speed: float, goal_distance: float, lean_deg: float, goal_angle_deg: float = 90.0,
@@ -95,17 +96,16 @@ def main(argv: list[str] | None = None) -> int:
     try:
         for speed, distance in cases:
             for lean in leans:
-                ratios, turning = ride(speed, distance, lean, args.goal_angle)
-                ratio = float(np.mean(ratios))
+                ratios, turning = ride(speed, distance, lean, args.goal_angle, SECONDS)
+                ratio, turning_s, per_step = float(np.mean(ratios)), float(np.mean(turning)), lean_penalty_per_step(lean)
                 radius = speed ** 2 / (G * np.tan(np.radians(lean)))
                 # the task's return over the ride: the distance gained less the lean barrier while turning
-                penalty = lean_penalty_per_step(lean) * float(np.mean(turning)) / CONTROL_STEP
+                penalty = per_step * turning_s / CONTROL_STEP
                 rows.append({"speed": speed, "goal_distance": distance, "lean_deg": lean, "radius": radius,
-                             "mean_progress_ratio": ratio, "mean_turning_s": float(np.mean(turning)),
-                             "lean_penalty_per_step": lean_penalty_per_step(lean),
-                             "mean_return": ratio * speed * 10.0 - penalty})
+                             "mean_progress_ratio": ratio, "mean_turning_s": turning_s,
+                             "lean_penalty_per_step": per_step, "mean_return": ratio * speed * SECONDS - penalty})
                 print(f"{speed:5.2f} m/s, goal {distance:4.0f} m, lean {lean:4.1f} deg (radius {radius:5.1f} m): "
-                      f"mean progress ratio {ratio:.3f}, {np.mean(turning):.2f} s turning, "
+                      f"mean progress ratio {ratio:.3f}, {turning_s:.2f} s turning, "
                       f"return {rows[-1]['mean_return']:.2f} (lean barrier {penalty:.2f})")
     except ValueError as e:
         p.error(str(e))
@@ -114,7 +114,7 @@ def main(argv: list[str] | None = None) -> int:
 
         atomic_write_json(args.out, {
             "command": "python scripts/bicycle_progress_bound.py " + " ".join(sys.argv[1:] if argv is None else argv),
-            "goal_angle": args.goal_angle, "seconds": 10.0, "rows": rows})
+            "goal_angle": args.goal_angle, "seconds": SECONDS, "rows": rows})
     return 0
 
 
