@@ -138,6 +138,27 @@ def test_one_newton_iteration_is_the_converged_solve(body64, forward_ride):
     np.testing.assert_allclose(np.asarray(end.qvel), d.qvel, atol=1e-8)
 
 
+def test_one_line_search_step_rides_as_four(body64):
+    """The default line search (one step, which makes the gradient cheaper: docs/bicycle_mjx.md) leaves the
+    ride of the converged-solve test as four steps ride it, to 1e-12 in float64, every state of it."""
+    assert body64.mj_model.opt.ls_iterations == 1
+    four = MJXBicycleBody("benchmark", ls_iterations=4)
+    assert four.mj_model.opt.ls_iterations == 4
+
+    def ride(body):
+        def one(s, _):
+            n = body.step(s, 0.02, 0.005)
+            return n, (n.qpos, n.qvel)
+
+        return jax.lax.scan(one, body.init(_start(omega=0.01)), None, length=100)[1]
+
+    q1, v1 = jax.jit(lambda: ride(body64))()
+    q4, v4 = jax.jit(lambda: ride(four))()
+    assert float(jnp.max(jnp.abs(q4[-1] - q4[0]))) > 0.1  # it rides somewhere
+    np.testing.assert_allclose(np.asarray(q1), np.asarray(q4), atol=1e-12)
+    np.testing.assert_allclose(np.asarray(v1), np.asarray(v4), atol=1e-12)
+
+
 @pytest.fixture(scope="module")
 def ride_loss(body64):
     """Sum of omega^2 over 300 control steps (3 s) of a linear roll controller with gains k."""
@@ -231,6 +252,8 @@ def test_bad_parameter_sets_and_options_are_refused():
         MJXBicycleBody("whipple")
     with pytest.raises(ValueError, match="substeps must be a positive integer, got 0"):
         MJXBicycleBody("randlov", substeps=0)
+    with pytest.raises(ValueError, match="ls_iterations must be a positive integer, got 0"):
+        MJXBicycleBody("randlov", ls_iterations=0)
     with pytest.raises(ValueError, match="unknown body 'mjx'; choose one of analytic, mjx-randlov, mjx-benchmark"):
         B.BicycleConfig(body="mjx")
     with pytest.raises(ValueError, match=r"between 0.01 s \(2 timesteps of 0.005 s.*got 0.005"):

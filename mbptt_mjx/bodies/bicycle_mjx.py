@@ -12,11 +12,18 @@ Physics (docs/bicycle_mjx.md says how each choice was measured):
   10 ms, the stiffest MuJoCo allows at that step);
 * the constraint solver runs ``solver_iterations = 1`` Newton iteration, warm
   started from the previous step's accelerations (``qacc_warmstart`` is part
-  of the carried state). MJX's solver loop is reverse-differentiable only
-  with one iteration; from settled rolling one Newton iteration is the
+  of the carried state), with ``ls_iterations = 1`` step of its line search.
+  MJX's solver loop is reverse-differentiable only with one iteration; from
+  settled rolling one Newton iteration with one line-search step is the
   converged solve (300 control steps under a torque and a lean equal CPU
-  MuJoCo at 100 iterations to 1e-9 in float64:
-  ``test_one_newton_iteration_is_the_converged_solve``);
+  MuJoCo at 100 iterations and 50 line-search steps to 1e-9 in float64:
+  ``test_one_newton_iteration_is_the_converged_solve``). The line search is a
+  loop in MJX (a scan over ``ls_iterations``): one step instead of four leaves
+  every ride the same and its gradient less to store and read back;
+* the substeps of a control step are unrolled, not looped: a loop stacks
+  every substep's intermediates for the backward pass. With both, a gradient
+  step costs 4.1x a forward step at 1,000 rides on one H100, against 9.3x
+  with the loops (docs/bicycle_mjx.md, "The gradient at 4x a forward step");
 * the handlebar torque T drives the steering motor (N m); the lean d is the
   target of the rider's slide servo, moved linearly from the last target to
   the new one over the substeps of the control step. The rider's servo is
@@ -140,8 +147,9 @@ class MJXBicycleBody:
     `params`: "randlov" or "benchmark" (:func:`~mbptt_mjx.bodies.bicycle_mjcf.spec`);
     `speed`: forward speed (m/s; default: the parameter set's: 10 km/h for
     randlov, 5 m/s for benchmark); `substeps`: `mjx.step` calls per 0.01 s
-    control step; `solver_iterations`, `ls_iterations`: MJX's Newton solver
-    (1 iteration: reverse-differentiable); `lean_rate`: the rider servo's
+    control step; `solver_iterations`, `ls_iterations`: MJX's Newton solver and its
+    line search (1 iteration: reverse-differentiable; 1 step: the same rides as 4, a cheaper
+    gradient); `lean_rate`: the rider servo's
     natural frequency (rad/s; None: the model's 300); `contact_timeconst`: the tyre
     contacts' time constant (s, solref[0], critically damped; None: 2 timesteps, the
     stiffest MuJoCo allows). Stiff contacts make the gradient of a long ride explode
@@ -152,7 +160,7 @@ class MJXBicycleBody:
     max_cpu_rides = MAX_CPU_RIDES
 
     def __init__(self, params: str = "randlov", *, speed: float | None = None, substeps: int = 2,
-                 solver_iterations: int = 1, ls_iterations: int = 4, lean_rate: float | None = 30.0,
+                 solver_iterations: int = 1, ls_iterations: int = 1, lean_rate: float | None = 30.0,
                  contact_timeconst: float | None = None):
         import mujoco
 
@@ -164,6 +172,8 @@ class MJXBicycleBody:
             raise ValueError(f"substeps must be a positive integer, got {substeps!r}")
         if not isinstance(solver_iterations, int) or solver_iterations <= 0:
             raise ValueError(f"solver_iterations must be a positive integer, got {solver_iterations!r}")
+        if not isinstance(ls_iterations, int) or ls_iterations <= 0:
+            raise ValueError(f"ls_iterations must be a positive integer, got {ls_iterations!r}")
         if lean_rate is not None and not (lean_rate > 0 and math.isfinite(lean_rate)):
             raise ValueError(f"lean_rate must be a positive number (rad/s) or None, got {lean_rate!r}")
         spec = mjcf_bike.spec(params)
@@ -316,10 +326,9 @@ class MJXBicycleBody:
         torque_in, lean_in = jnp.where(fallen, zero, torque), jnp.where(fallen, zero, lean)
         n = self.substeps
 
-        def sub(state, k):
-            return self.physics_step(state, torque_in, safe.lean + (lean_in - safe.lean) * ((k + 1) / n)), None
-
-        new, _ = jax.lax.scan(sub, safe, jnp.arange(n, dtype=s.qpos.dtype))
+        new = safe
+        for k in range(n):  # unrolled (module docstring): a loop would stack each substep's intermediates
+            new = self.physics_step(new, torque_in, safe.lean + (lean_in - safe.lean) * ((k + 1) / n))
         _, omega_dot1 = self._roll(new.qpos, new.qvel)
         new = new._replace(lean=lean, omega_ddot=(omega_dot1 - omega_dot0) / CONTROL_DT)
         still = s._replace(qvel=jnp.zeros_like(s.qvel), omega_ddot=jnp.zeros_like(s.omega_ddot))
