@@ -71,13 +71,24 @@ def organism_table(rel: str) -> str:
 # bench_cpu_organism_2cores*.json (2026-12-22, the written-out MGU backward) replace bench_cpu.json's organism rows
 # (..._avx2_round1.json: the same command on the later AVX2 host, rows of their own machine),
 # organism_h100_levers/ (2026-12-22, the same code on one H100) bench_gpu_h100.json's
-THROUGHPUT_FILES = ["bench/organism_h100_levers/organism_h100_unroll1.json",
+THROUGHPUT_FILES = ["bench/bicycle_mjx_unrolled/h100_1000.json", "bench/bicycle_mjx_unrolled/h100_10000.json",
+                    "bench/bicycle_mjx_unrolled/h100_before_1000.json", "bench/bicycle_mjx_unrolled/cpu_after.json",
+                    "bench/bicycle_mjx_unrolled/cpu_before.json",
+                    "bench/organism_h100_levers/organism_h100_unroll1.json",
                     "bench/organism_h100_levers/organism_h100_unroll30.json",
                     "bench/bicycle_mjx_h100/remat.json", "bench/bicycle_mjx_h100/remat_10000.json",
                     "bench/bench_cpu_organism_2cores_avx2_round1.json",
                     "bench/bench_cpu_organism_2cores.json", "bench/bench_cpu_organism_2cores_microbatch250.json",
                     "bench/bench_cpu.json", "bench/bench_bicycle_mjx_cpu.json", "bench/bench_gpu_h100_mjx.json", "bench/bench_gpu_h100.json",
                     "bench/bicycle_mjx_h200/remat.json", "bench/bicycle_mjx_h200/plain.json"]
+
+
+# the MJX bicycle's rows timed with the code before 2026-12-24: its substeps in a loop and four line-search
+# steps (docs/bicycle_mjx.md, "The gradient at 4x a forward step")
+LOOPED_BICYCLE_FILES = {"bench/bicycle_mjx_unrolled/h100_before_1000.json", "bench/bicycle_mjx_unrolled/cpu_before.json",
+                        "bench/bicycle_mjx_h100/remat.json", "bench/bicycle_mjx_h100/remat_10000.json",
+                        "bench/bench_bicycle_mjx_cpu.json", "bench/bicycle_mjx_h200/remat.json",
+                        "bench/bicycle_mjx_h200/plain.json"}
 
 
 def throughput_table() -> str:
@@ -89,8 +100,9 @@ def throughput_table() -> str:
         for r in d.get("organism", []) + d.get("bicycle", []):
             if "skipped" in r or r.get("compiled_only"):  # did not fit the device's memory; timed nothing
                 continue
-            key = (r["system"], r["body"], r["batch"], machine(r["device"]), bool(r.get("remat")), r.get("microbatch"),
-                   r.get("unroll", 1))
+            looped = rel in LOOPED_BICYCLE_FILES and r["body"].startswith("mjx-")
+            key = (r["system"], r["body"], r["batch"], r["steps"], machine(r["device"]), bool(r.get("remat")),
+                   r.get("microbatch"), r.get("unroll", 1), looped)
             if key in seen:  # the first file that has a row wins (the newer, dedicated run)
                 continue
             seen.add(key)
@@ -100,13 +112,17 @@ def throughput_table() -> str:
                 grad += f", parts of {r['microbatch']:,}"
             if r.get("unroll", 1) > 1:
                 grad += f", unroll {r['unroll']}"
+            if looped:
+                grad += ", loops (before 2026-12-24)"
             lines.append(f"| {r['system']} | {r['body']} | {r['batch']:,} | {r['steps']:,} | {machine(r['device'])} | "
                          f"{grad} | {r['control_steps_per_s_forward']:.2e} | {r['control_steps_per_s_grad']:.2e} | "
                          f"{r['grad_over_forward']:.2f} | {'' if phys is None else f'{phys:.2e}'} | `{rel}` |")
     lines += ["", "gradient: \"stored\" keeps every control step's intermediate values for the backward pass; "
                   "\"remat\" (`--bicycle-remat`, `--organism-remat`) recomputes each control step in the backward "
                   "pass instead, so that large MJX batches fit; \"unroll K\" (`--organism-unroll`, the trainer's "
-                  "`--unroll`) runs K control steps per iteration of the rollout's loop."]
+                  "`--unroll`) runs K control steps per iteration of the rollout's loop; \"loops (before 2026-12-24)\": the "
+                  "MJX bicycle as it was before its substeps were unrolled and its line search cut to one step "
+                  "(docs/bicycle_mjx.md, \"The gradient at 4x a forward step\")."]
     return "\n".join(lines)
 
 
