@@ -12,7 +12,6 @@ from mbptt_mjx.baselines.config import BraxCompareConfig
 from script_loader import load_script
 
 
-
 def test_the_recorder_times_each_target_at_its_first_validation_without_validation_time():
     rec = Recorder("apg", [23, 20, 22], budget_s=1e9, stop_at_last=True)
     rec.t0 -= 10.0  # ten seconds since the learner started

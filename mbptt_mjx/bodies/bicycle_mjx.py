@@ -18,8 +18,10 @@ Physics (docs/bicycle_mjx.md says how each choice was measured):
   converged solve (300 control steps under a torque and a lean equal CPU
   MuJoCo at 100 iterations and 50 line-search steps to 1e-9 in float64:
   ``test_one_newton_iteration_is_the_converged_solve``). The line search is a
-  loop in MJX (a scan over ``ls_iterations``): one step instead of four leaves
-  every ride the same and its gradient less to store and read back;
+  loop in MJX (a scan over ``ls_iterations``): one step instead of four rides
+  the task's rides the same (to 1e-12: ``test_one_line_search_step_rides_as_four``;
+  under the full torque flipped every 0.2 s a step's velocities move by up to
+  1e-4 rad/s, docs/bicycle_mjx.md) and leaves its gradient less to store;
 * the substeps of a control step are unrolled, not looped: a loop stacks
   every substep's intermediates for the backward pass. With both, a gradient
   step costs 4.1x a forward step at 1,000 rides on one H100, against 9.3x
@@ -148,8 +150,8 @@ class MJXBicycleBody:
     `speed`: forward speed (m/s; default: the parameter set's: 10 km/h for
     randlov, 5 m/s for benchmark); `substeps`: `mjx.step` calls per 0.01 s
     control step; `solver_iterations`, `ls_iterations`: MJX's Newton solver and its
-    line search (1 iteration: reverse-differentiable; 1 step: the same rides as 4, a cheaper
-    gradient); `lean_rate`: the rider servo's
+    line search (1 iteration: reverse-differentiable; 1 step: the task's rides as 4 steps ride
+    them, a cheaper gradient); `lean_rate`: the rider servo's
     natural frequency (rad/s; None: the model's 300); `contact_timeconst`: the tyre
     contacts' time constant (s, solref[0], critically damped; None: 2 timesteps, the
     stiffest MuJoCo allows). Stiff contacts make the gradient of a long ride explode
