@@ -71,7 +71,8 @@ def organism_table(rel: str) -> str:
 # bench_cpu_organism_2cores*.json (2026-12-22, the written-out MGU backward) replace bench_cpu.json's organism rows
 # (..._avx2_round1.json: the same command on the later AVX2 host, rows of their own machine),
 # organism_h100_levers/ (2026-12-22, the same code on one H100) bench_gpu_h100.json's
-THROUGHPUT_FILES = ["bench/bicycle_mjx_unrolled/h100_1000.json", "bench/bicycle_mjx_unrolled/h100_10000.json",
+THROUGHPUT_FILES = ["bench/bicycle_mjx_cse/h200.json", "bench/bicycle_mjx_cse/h200_barriers.json",
+                    "bench/bicycle_mjx_unrolled/h100_1000.json", "bench/bicycle_mjx_unrolled/h100_10000.json",
                     "bench/bicycle_mjx_unrolled/h100_before_1000.json", "bench/bicycle_mjx_unrolled/cpu_after.json",
                     "bench/bicycle_mjx_unrolled/cpu_before.json",
                     "bench/organism_h100_levers/organism_h100_unroll1.json",
@@ -89,6 +90,20 @@ LOOPED_BICYCLE_FILES = {"bench/bicycle_mjx_unrolled/h100_before_1000.json", "ben
                         "bench/bicycle_mjx_h100/remat.json", "bench/bicycle_mjx_h100/remat_10000.json",
                         "bench/bench_bicycle_mjx_cpu.json", "bench/bicycle_mjx_h200/remat.json",
                         "bench/bicycle_mjx_h200/plain.json"}
+# the MJX bicycle's remat rows timed with JAX's CSE barriers around each recomputed step (the rollout before
+# 2026-12-24 04:50; docs/bicycle_mjx.md, "Without the CSE barriers"): the stored gradient has none
+BARRIER_BICYCLE_FILES = LOOPED_BICYCLE_FILES | {"bench/bicycle_mjx_cse/h200_barriers.json",
+                                                "bench/bicycle_mjx_unrolled/h100_1000.json",
+                                                "bench/bicycle_mjx_unrolled/h100_10000.json"}
+
+
+def code_label(rel: str, row: dict) -> str:
+    """Which earlier code of the MJX bicycle's gradient a row of file `rel` timed ("" for today's)."""
+    if not row["body"].startswith("mjx-"):
+        return ""
+    if rel in LOOPED_BICYCLE_FILES:
+        return "loops (before 2026-12-24)"
+    return "CSE barriers (76570cb)" if rel in BARRIER_BICYCLE_FILES and row.get("remat") else ""
 
 
 def throughput_table() -> str:
@@ -100,9 +115,9 @@ def throughput_table() -> str:
         for r in d.get("organism", []) + d.get("bicycle", []):
             if "skipped" in r or r.get("compiled_only"):  # did not fit the device's memory; timed nothing
                 continue
-            looped = rel in LOOPED_BICYCLE_FILES and r["body"].startswith("mjx-")
+            older = code_label(rel, r)
             key = (r["system"], r["body"], r["batch"], r["steps"], machine(r["device"]), bool(r.get("remat")),
-                   r.get("microbatch"), r.get("unroll", 1), looped)
+                   r.get("microbatch"), r.get("unroll", 1), older)
             if key in seen:  # the first file that has a row wins (the newer, dedicated run)
                 continue
             seen.add(key)
@@ -112,8 +127,8 @@ def throughput_table() -> str:
                 grad += f", parts of {r['microbatch']:,}"
             if r.get("unroll", 1) > 1:
                 grad += f", unroll {r['unroll']}"
-            if looped:
-                grad += ", loops (before 2026-12-24)"
+            if older:
+                grad += f", {older}"
             lines.append(f"| {r['system']} | {r['body']} | {r['batch']:,} | {r['steps']:,} | {machine(r['device'])} | "
                          f"{grad} | {r['control_steps_per_s_forward']:.2e} | {r['control_steps_per_s_grad']:.2e} | "
                          f"{r['grad_over_forward']:.2f} | {'' if phys is None else f'{phys:.2e}'} | `{rel}` |")
@@ -122,7 +137,9 @@ def throughput_table() -> str:
                   "pass instead, so that large MJX batches fit; \"unroll K\" (`--organism-unroll`, the trainer's "
                   "`--unroll`) runs K control steps per iteration of the rollout's loop; \"loops (before 2026-12-24)\": the "
                   "MJX bicycle as it was before its substeps were unrolled and its line search cut to one step "
-                  "(docs/bicycle_mjx.md, \"The gradient at 4x a forward step\")."]
+                  "(docs/bicycle_mjx.md, \"The gradient at 4x a forward step\"); \"CSE barriers (76570cb)\": the "
+                  "rollout's recomputed steps still fenced by JAX's CSE barriers, as before 2026-12-24 "
+                  "(docs/bicycle_mjx.md, \"Without the CSE barriers\")."]
     return "\n".join(lines)
 
 
@@ -350,6 +367,12 @@ def baselines_organism_table() -> str:
     return "\n".join(lines)
 
 
+def minutes_range(seconds: list[float]) -> str:
+    """'24-27' (min-max in minutes), or '56' when they round alike (one seed)."""
+    lo, hi = f"{min(seconds) / 60:.0f}", f"{max(seconds) / 60:.0f}"
+    return lo if lo == hi else f"{lo}-{hi}"
+
+
 def baselines_long_table() -> str:
     """The long-budget baselines (scripts/reproduce_baselines.py --long, assets/baselines/long/organism-*.json):
     every seed's final score, their spread and the worst seed, beside BPTT's end."""
@@ -363,8 +386,9 @@ def baselines_long_table() -> str:
         b = json.loads((ASSETS / "baselines" / f"bptt_{cfg['task']}.json").read_text())
         best = max(range(1, len(c["mean"])), key=lambda i: c["mean"][i])  # after the untrained point
         times = r["train_time_s"]
+        score = f"{f['mean']:.2f} ± {f['stderr']:.2f}" if cfg["seeds"] > 1 else f"{f['mean']:.2f} (one seed)"
         lines.append(f"| {titles[cfg['task']]} | {cfg['algo'].upper()} | {cfg['timesteps']:,} x {cfg['seeds']} | "
-                     f"{min(times) / 60:.0f}-{max(times) / 60:.0f} min | {f['mean']:.2f} ± {f['stderr']:.2f} | "
+                     f"{minutes_range(times)} min | {score} | "
                      f"{min(f['per_seed']):.2f} | {c['mean'][0]:.2f}, {c['mean'][best]:.2f} ({c['env_steps'][best]:,}) | "
                      f"{b['final']:.2f} ({b['curve']['env_steps'][-1]:,}, {b['curve']['wall_s'][-1]:.0f} s) |")
     lines += ["", "1M environment steps per seed: mean return of the deterministic policy on the same "

@@ -48,12 +48,13 @@ RUNS = (
                       timesteps=ORGANISM_STEPS, eval_every=9_000)
        for t in ("fixed", "poe") for a in ("sac", "td3", "ddpg", "ppo", "a2c")]
 )
-# Long budgets, the issue's suggested 1M environment steps x 3 seeds, for the agents this CPU can afford
-# (PPO: 25-29 min per seed on one shared core, A2C 20-21 min); `--long` runs them into assets/baselines/long/.
+# Long budgets, the issue's suggested 1M environment steps x 3 seeds, every organism agent; `--long` runs
+# them into assets/baselines/long/, adding the missing seeds to a result that has fewer (seeds_to_add). Per
+# seed on one shared core here: PPO 25-29 min, A2C 20-21, TD3 and DDPG about an hour, SAC about 2.2 hours.
 LONG = OUT / "long"
 LONG_RUNS = [BaselineConfig(env="organism", algo=a, task=t, memory="none" if t == "fixed" else "mgu", seeds=3,
                             timesteps=1_000_000, eval_every=50_000)
-             for t in ("poe", "fixed") for a in ("ppo", "a2c")]  # A2C: about 21 min per seed
+             for t in ("poe", "fixed") for a in ("ppo", "a2c", "td3", "ddpg", "sac")]
 # A little learning-rate tuning (the thesis tuned its baselines' rates a little): POE with MGU, where every
 # agent ends below standing still at the thesis's 1e-3, at a third and three times that rate, seed 0 (the
 # first seed of the main runs, so that each row differs from it in the rate alone); `--lr-sweep` runs them
@@ -238,7 +239,8 @@ def plot(task: str) -> None:
         for r in long:  # every seed's curve (thin) and their mean (dashed)
             c, cfg = r["curve"], r["config"]
             line, = ax.plot(c["env_steps"] if key == "env_steps" else np.mean(c["wall_s"], axis=0), c["mean"], "--",
-                            label=f"{cfg['algo'].upper()}, {cfg['timesteps']:,} steps x {cfg['seeds']} seeds")
+                            label=f"{cfg['algo'].upper()}, {cfg['timesteps']:,} steps x {cfg['seeds']} "
+                                  + ("seeds" if cfg["seeds"] > 1 else "seed (of 3)"))
             for i, values in enumerate(c["per_seed"]):
                 ax.plot(c["env_steps"] if key == "env_steps" else c["wall_s"][i], values, "-", lw=0.7, alpha=0.5,
                         color=line.get_color())

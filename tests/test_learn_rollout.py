@@ -243,7 +243,10 @@ def test_remat_gives_the_same_gradient_and_recomputes_each_step(mgu):
         assert np.abs(plain).max() > 1e-3
         np.testing.assert_allclose(flat(jax.grad(ret)(params, truncate, True)), plain, rtol=1e-10, atol=1e-13)
     assert _remat_count(jax.make_jaxpr(jax.grad(ret), static_argnums=(1, 2))(params, None, False)) == 0
-    assert _remat_count(jax.make_jaxpr(jax.grad(ret), static_argnums=(1, 2))(params, None, True)) > 0
+    remat_jaxpr = str(jax.make_jaxpr(jax.grad(ret), static_argnums=(1, 2))(params, None, True))
+    assert _remat_count(remat_jaxpr) > 0
+    # inside the scan the recomputation needs no CSE barriers (they cost the MJX bicycle's GPU gradient 8%)
+    assert "prevent_cse=False" in remat_jaxpr and "prevent_cse=True" not in remat_jaxpr
 
 
 def test_the_train_configs_remat_reaches_the_training_rollout(mgu):

@@ -36,7 +36,9 @@ def rollout(
     the forward pass is unchanged). `remat` recomputes each control step's
     internals in the backward pass (`jax.checkpoint`): the gradient then keeps
     only the State between steps, not every step's intermediates (an MJX
-    body's are a thousand times larger), for about one more forward pass.
+    body's are a thousand times larger), for about one more forward pass;
+    the recomputation is free to share work with the backward pass (no CSE
+    barriers: the step runs inside a scan).
     `unroll=k` runs k control steps per iteration of the loop (`jax.lax.scan`'s
     unroll): the same steps, fewer loop iterations, a larger program. With
     `record` the trajectory holds every State after each step.
@@ -47,7 +49,10 @@ def rollout(
         return nxt, Trajectory(nxt.reward, nxt.done, nxt if record else None)
 
     if remat:
-        step = jax.checkpoint(step)
+        # the step is always a scan's body, where JAX's CSE barriers are not needed (jax.checkpoint's
+        # docs) and cost GPU time: without them the MJX bicycle's gradient runs 8% faster at 10,000
+        # rides on an H200 (docs/bicycle_mjx.md, "Without the CSE barriers")
+        step = jax.checkpoint(step, prevent_cse=False)
     if truncate is None or truncate >= horizon:
         return jax.lax.scan(step, state, None, length=horizon, unroll=unroll)
     if horizon % truncate:
