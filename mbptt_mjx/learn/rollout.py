@@ -37,7 +37,7 @@ def rollout(
     internals in the backward pass (`jax.checkpoint`): the gradient then keeps
     only the State between steps, not every step's intermediates (an MJX
     body's are a thousand times larger), for about one more forward pass;
-    the recomputation is free to share work with the backward pass (no CSE
+    XLA is free to fuse the recomputation into the backward pass (no CSE
     barriers: the step runs inside a scan).
     `unroll=k` runs k control steps per iteration of the loop (`jax.lax.scan`'s
     unroll): the same steps, fewer loop iterations, a larger program. With
