@@ -90,11 +90,11 @@ LOOPED_BICYCLE_FILES = {"bench/bicycle_mjx_unrolled/h100_before_1000.json", "ben
                         "bench/bicycle_mjx_h100/remat.json", "bench/bicycle_mjx_h100/remat_10000.json",
                         "bench/bench_bicycle_mjx_cpu.json", "bench/bicycle_mjx_h200/remat.json",
                         "bench/bicycle_mjx_h200/plain.json"}
-# the MJX bicycle's remat rows timed with JAX's CSE barriers around each recomputed step (the rollout before
-# 2026-12-24 04:50; docs/bicycle_mjx.md, "Without the CSE barriers"): the stored gradient has none
-BARRIER_BICYCLE_FILES = LOOPED_BICYCLE_FILES | {"bench/bicycle_mjx_cse/h200_barriers.json",
-                                                "bench/bicycle_mjx_unrolled/h100_1000.json",
-                                                "bench/bicycle_mjx_unrolled/h100_10000.json"}
+# the MJX bicycle's remat rows timed with unrolled substeps but still with JAX's CSE barriers around each
+# recomputed step (the rollout before 2026-12-24 04:50; docs/bicycle_mjx.md, "Without the CSE barriers"; the
+# looped rows above had them too, and keep the older label): the stored gradient has none
+BARRIER_BICYCLE_FILES = {"bench/bicycle_mjx_cse/h200_barriers.json", "bench/bicycle_mjx_unrolled/h100_1000.json",
+                         "bench/bicycle_mjx_unrolled/h100_10000.json"}
 
 
 def code_label(rel: str, row: dict) -> str:
