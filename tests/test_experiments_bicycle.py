@@ -221,3 +221,82 @@ def test_the_progress_bound_rides_the_turn_then_straight_path(capsys):
         with pytest.raises(SystemExit) as e:
             script.main(argv)
         assert e.value.code == 2 and msg in capsys.readouterr().err
+
+
+def test_the_open_loop_oracle_rides_the_controller_at_zero_and_climbs_each_ride(tmp_path, capsys):
+    """scripts/bicycle_open_loop_oracle.py: with its corrections at zero a ride is the controller's own
+    ride through the rollout core (`evaluate`: the same return and progress ratio, ride for ride); one
+    small Adam step on the corrections raises every ride's return (a wrong-signed or missing gradient
+    lowers it or leaves it); the best corrections never score below the controller; bad options are
+    refused with the value and what is allowed."""
+    import json
+
+    import jax
+    import pytest
+
+    from mbptt_mjx.commands import bicycle as cmd
+    from mbptt_mjx.commands.common import load_checkpoint
+
+    script = load_script("bicycle_open_loop_oracle")
+    train, ts, _ = load_checkpoint(str(GOAL90), lambda m: cmd.rebuild(m, horizon=40))
+    params = jax.tree_util.tree_map(lambda x: x[0], ts.params)
+    keys = jax.random.split(jax.random.key(1), 4)
+    starts = jax.vmap(train.env.reset)(keys)
+    ref = jax.tree_util.tree_map(np.asarray, evaluate(train.env, train.policy, params, keys))
+    one_step = script.optimise(train.env, train.policy, params, starts, iterations=2, lr=1e-4, every=1)
+    np.testing.assert_allclose(one_step["controller"]["return"], ref["return"], rtol=1e-6)
+    np.testing.assert_allclose(one_step["controller"]["progress_ratio"], ref["progress_ratio"], rtol=1e-6)
+    assert [r["iteration"] for r in one_step["history"]] == [0, 1, 2]
+    # iteration 1's returns are those of the corrections after one step: each ride's own climbed
+    assert one_step["history"][1]["mean_return"] > one_step["history"][0]["mean_return"]
+    assert np.all(one_step["best"]["return"] > one_step["controller"]["return"])
+    assert np.any(one_step["best_corrections"] != 0)
+    with pytest.raises(ValueError, match="lr must be a positive number, got 0"):
+        script.optimise(train.env, train.policy, params, starts, iterations=1, lr=0)
+    for argv, msg in ((["x", "--rides", "0"], "argument --rides: expected a positive integer, got 0"),
+                      (["x", "--lr", "-1"], "argument --lr: expected a positive number, got -1.0")):
+        with pytest.raises(SystemExit) as e:
+            script.main(argv)
+        assert e.value.code == 2 and msg in capsys.readouterr().err
+    assert script.main([str(tmp_path / "none"), "--rides", "2"]) == 2
+    assert "does not exist" in capsys.readouterr().err
+    # the fit: the actor moves toward the corrected rides' actions (its error falls), and not elsewhere
+    obs, actions, alive = script.recorded_rides(train.env, train.policy, params, starts, one_step["best_corrections"])
+    assert obs.shape == (4, 40, 6) and actions.shape == (4, 40, 2) and bool(alive.all())
+    fitted, losses = script.distill(train.actor, params, obs, actions, alive, steps=200, lr=1e-3)
+    assert losses[-1] < 0.5 * losses[0], losses
+    with pytest.raises(ValueError, match="steps must be a positive integer, got 0"):
+        script.distill(train.actor, params, obs, actions, alive, steps=0, lr=1e-3)
+    # the command: its rides are `mbptt bicycle eval --episodes 2 --seed 1`'s (the checkpoint's first seed),
+    # and --distill writes a run folder that eval reads
+    run = tmp_path / "fitted"
+    assert script.main([str(GOAL90), "--rides", "2", "--iterations", "1", "--out", str(tmp_path / "o.json"),
+                        "--save-corrections", str(tmp_path / "u.npy"), "--distill", str(run),
+                        "--distill-steps", "20"]) == 0
+    got = json.loads((tmp_path / "o.json").read_text())
+    full, ts_full, _ = load_checkpoint(str(GOAL90), cmd.rebuild)
+    want = cmd.evaluate_checkpoint(full, ts_full, 2, 1)["per_seed"][0]
+    assert got["summary"]["controller"]["mean_progress_ratio"] == pytest.approx(want["mean_progress_ratio"], rel=1e-6)
+    assert got["summary"]["best"]["mean_return"] >= got["summary"]["controller"]["mean_return"]
+    assert len(got["rides_detail"]) == 2 and got["iterations_done"] == 1 and got["steps"] == 1000
+    fit_train, fit_ts, fit_meta = load_checkpoint(str(run), cmd.rebuild)
+    assert fit_meta["distilled_from"]["rides"] == 2 and fit_meta["config"] == json.loads(
+        json.dumps(full_meta_config(str(GOAL90))))
+    assert not np.allclose(np.asarray(fit_ts.params[-1]["w"]), np.asarray(ts_full.params[-1]["w"])[:1])
+    capsys.readouterr()
+    for argv, msg in (([str(GOAL90), "--rides", "3", "--corrections", str(tmp_path / "u.npy"), "--distill",
+                        str(tmp_path / "f2")], "holds shape (2, 1000, 2); this checkpoint's rides (--rides 3) need "
+                                               "(3, 1000, 2)"),
+                      ([str(GOAL90), "--rides", "2", "--distill", str(run)], "the folder exists and is not empty")):
+        assert script.main(argv) == 2
+        assert msg in capsys.readouterr().err
+    with pytest.raises(SystemExit) as e:
+        script.main([str(GOAL90), "--corrections", str(tmp_path / "u.npy")])
+    assert e.value.code == 2 and "--corrections is only used by --distill" in capsys.readouterr().err
+
+
+def full_meta_config(path: str) -> dict:
+    """The experiment config stored in a run folder's newest checkpoint."""
+    from mbptt_mjx import checkpoint as ckpt
+
+    return ckpt.read(ckpt.resolve(path))[1]["config"]
