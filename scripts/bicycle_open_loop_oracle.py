@@ -38,23 +38,34 @@ from typing import Any, Callable
 import numpy as np
 
 
-def corrected_ride(env: Any, policy: Callable, params: Any, start: Any, u: Any) -> tuple[Any, dict]:
-    """One ride of `env` from the State `start` under `policy` plus the corrections `u` ((T, action size):
-    step t adds u[t] to the policy's action): its return and `experiments.bicycle.ride_outcomes`' outcomes.
-    Each control step is recomputed in the backward pass (as `rollout(..., remat=True)`)."""
+def _corrected_steps(env: Any, policy: Callable, params: Any, start: Any, u: Any, remat: bool) -> tuple[Any, tuple]:
+    """The one loop of this script: `env` from the State `start` under `policy` plus the corrections `u`
+    ((T, action size): step t adds u[t] to the policy's action). Returns the final State and, per step,
+    the Trajectory (reward, done), the observation, the action taken clipped to the actor's range [-1, 1]
+    (as the task clips it) and whether the ride was still going. `remat`: each control step recomputed in
+    the backward pass (as `rollout(..., remat=True)`)."""
     import jax
     import jax.numpy as jnp
 
-    from mbptt_mjx.experiments.bicycle import ride_outcomes
+    from mbptt_mjx.learn.rollout import Trajectory
 
     def step(s, u_t):
-        n = env.step(s, policy(params, s.obs) + u_t)
-        return n, (n.reward, n.done)
+        a = policy(params, s.obs) + u_t
+        n = env.step(s, a)
+        return n, (Trajectory(n.reward, n.done), s.obs, jnp.clip(a, -1.0, 1.0), ~s.done)
 
-    final, (reward, done) = jax.lax.scan(jax.checkpoint(step, prevent_cse=False), start, u)
-    ret = jnp.sum(reward)
-    survival = jnp.sum(1 - done.astype(jnp.int32)) + jnp.any(done)
-    return ret, ride_outcomes(env, final, ret, survival, u.shape[0])
+    return jax.lax.scan(jax.checkpoint(step, prevent_cse=False) if remat else step, start, u)
+
+
+def corrected_ride(env: Any, policy: Callable, params: Any, start: Any, u: Any) -> tuple[Any, dict]:
+    """One ride of :func:`_corrected_steps` (recomputed in the backward pass): its return and
+    `experiments.bicycle.ride_outcomes`' outcomes."""
+    from mbptt_mjx.experiments.bicycle import ride_outcomes
+    from mbptt_mjx.learn.rollout import episode_return, survival
+
+    final, (traj, _, _, _) = _corrected_steps(env, policy, params, start, u, remat=True)
+    ret = episode_return(traj)
+    return ret, ride_outcomes(env, final, ret, survival(traj), u.shape[0])
 
 
 def optimise(env: Any, policy: Callable, params: Any, starts: Any, iterations: int, lr: float,
@@ -82,7 +93,6 @@ def optimise(env: Any, policy: Callable, params: Any, starts: Any, iterations: i
     opt = optax.adam(lr)
     update = jax.jit(lambda g, st, u: (lambda up, st2: (optax.apply_updates(u, up), st2))(*opt.update(g, st, u)))
     state = opt.init(u)
-    best_return = np.full(rides, -np.inf)
     best: dict = {}
     best_u = np.zeros(u.shape, np.float32)
     history = []
@@ -91,8 +101,7 @@ def optimise(env: Any, policy: Callable, params: Any, starts: Any, iterations: i
         (_, (ret, out)), g = grad(u)
         ret = np.asarray(ret)
         out = {k: np.asarray(v) for k, v in out.items()}
-        better = ret > best_return
-        best_return = np.where(better, ret, best_return)
+        better = ret > best["return"] if best else np.ones(rides, bool)
         best_u[better] = np.asarray(u)[better]
         best = {k: np.where(better, v, best.get(k, v)) for k, v in out.items()}
         if it == 0:
@@ -114,18 +123,13 @@ def optimise(env: Any, policy: Callable, params: Any, starts: Any, iterations: i
 
 def recorded_rides(env: Any, policy: Callable, params: Any, starts: Any, u: Any) -> tuple[Any, Any, Any]:
     """The rides of :func:`corrected_ride` from the batched `starts` under the corrections `u` ((rides, T,
-    action size)), recorded: each step's observation, the action taken (the policy's plus the correction,
-    clipped to the actor's range [-1, 1] as the task clips it) and whether the ride was still going
-    (a ride ended at a fall is frozen: its later steps teach nothing). Shapes (rides, T, ...)."""
+    action size)), recorded: each step's observation, the action taken (clipped to the actor's range) and
+    whether the ride was still going (a ride ended at a fall is frozen: its later steps teach nothing).
+    Shapes (rides, T, ...)."""
     import jax
-    import jax.numpy as jnp
 
-    def ride(s, u):
-        def step(st, u_t):
-            a = policy(params, st.obs) + u_t
-            return env.step(st, a), (st.obs, jnp.clip(a, -1.0, 1.0), ~st.done)
-
-        return jax.lax.scan(step, s, u)[1]
+    def ride(s, c):
+        return _corrected_steps(env, policy, params, s, c, remat=False)[1][1:]
 
     return jax.jit(jax.vmap(ride))(starts, u)
 
@@ -207,7 +211,7 @@ def main(argv: list[str] | None = None) -> int:
     from mbptt_mjx.cli import CLIError
     from mbptt_mjx.commands import common
     from mbptt_mjx.commands.bicycle import rebuild
-    from mbptt_mjx.experiments.bicycle import check_rides
+    from mbptt_mjx.experiments.bicycle import check_rides, summarise
 
     if args.distill and Path(args.distill).exists() and any(Path(args.distill).iterdir()):
         print(f"error: --distill {args.distill}: the folder exists and is not empty: choose a new folder",
@@ -231,6 +235,8 @@ def main(argv: list[str] | None = None) -> int:
     params = jax.tree_util.tree_map(lambda x: x[0], ts.params)
     keys = jax.random.split(jax.random.key(args.seed), args.rides)  # eval's sample: the same keys
     starts = jax.vmap(env.reset)(keys)
+    if given is not None:
+        return _distill(args, train, meta, params, starts, jax.numpy.asarray(given))
     angles = np.degrees(np.asarray(jax.vmap(lambda s: phys.goal_angle(env.body.bike(s.body), s.task.goal))(starts)))
     head = dict(command=" ".join(["python", "scripts/bicycle_open_loop_oracle.py"] + list(argv or sys.argv[1:])),
                 checkpoint=args.checkpoint, checkpoint_iteration=meta["iteration"], body=env.body.name,
@@ -248,8 +254,6 @@ def main(argv: list[str] | None = None) -> int:
             atomic_write_json(args.out, dict(head, iterations_done=it, history=rows))
 
     t0 = time.perf_counter()
-    if given is not None:
-        return _distill(args, train, meta, params, starts, jax.numpy.asarray(given))
     out = optimise(env, train.policy, params, starts, args.iterations, args.lr, report, args.every)
     per_ride = [dict(goal_angle_deg=float(a), controller_progress_ratio=float(c), best_progress_ratio=float(b),
                      controller_return=float(cr), best_return=float(br), best_balanced=bool(bb),
@@ -258,13 +262,8 @@ def main(argv: list[str] | None = None) -> int:
                                                   out["best"]["progress_ratio"], out["controller"]["return"],
                                                   out["best"]["return"], out["best"]["balanced"],
                                                   out["best_corrections"])]
-    summary = dict(
-        controller=dict(mean_return=float(np.mean(out["controller"]["return"])),
-                        mean_progress_ratio=float(np.mean(out["controller"]["progress_ratio"])),
-                        balanced_fraction=float(np.mean(out["controller"]["balanced"]))),
-        best=dict(mean_return=float(np.mean(out["best"]["return"])),
-                  mean_progress_ratio=float(np.mean(out["best"]["progress_ratio"])),
-                  balanced_fraction=float(np.mean(out["best"]["balanced"]))))
+    summary = {which: {k: summarise(out[which])[k] for k in ("mean_return", "mean_progress_ratio", "balanced_fraction")}
+               for which in ("controller", "best")}
     print(f"controller: progress ratio {summary['controller']['mean_progress_ratio']:.4f}; with the best corrections: "
           f"{summary['best']['mean_progress_ratio']:.4f} ({summary['best']['balanced_fraction']:.0%} balanced)")
     if args.save_corrections:

@@ -274,14 +274,13 @@ def test_the_open_loop_oracle_rides_the_controller_at_zero_and_climbs_each_ride(
                         "--save-corrections", str(tmp_path / "u.npy"), "--distill", str(run),
                         "--distill-steps", "20"]) == 0
     got = json.loads((tmp_path / "o.json").read_text())
-    full, ts_full, _ = load_checkpoint(str(GOAL90), cmd.rebuild)
+    full, ts_full, full_meta = load_checkpoint(str(GOAL90), cmd.rebuild)
     want = cmd.evaluate_checkpoint(full, ts_full, 2, 1)["per_seed"][0]
     assert got["summary"]["controller"]["mean_progress_ratio"] == pytest.approx(want["mean_progress_ratio"], rel=1e-6)
     assert got["summary"]["best"]["mean_return"] >= got["summary"]["controller"]["mean_return"]
     assert len(got["rides_detail"]) == 2 and got["iterations_done"] == 1 and got["steps"] == 1000
     fit_train, fit_ts, fit_meta = load_checkpoint(str(run), cmd.rebuild)
-    assert fit_meta["distilled_from"]["rides"] == 2 and fit_meta["config"] == json.loads(
-        json.dumps(full_meta_config(str(GOAL90))))
+    assert fit_meta["distilled_from"]["rides"] == 2 and fit_meta["config"] == full_meta["config"]
     assert not np.allclose(np.asarray(fit_ts.params[-1]["w"]), np.asarray(ts_full.params[-1]["w"])[:1])
     capsys.readouterr()
     for argv, msg in (([str(GOAL90), "--rides", "3", "--corrections", str(tmp_path / "u.npy"), "--distill",
@@ -293,10 +292,3 @@ def test_the_open_loop_oracle_rides_the_controller_at_zero_and_climbs_each_ride(
     with pytest.raises(SystemExit) as e:
         script.main([str(GOAL90), "--corrections", str(tmp_path / "u.npy")])
     assert e.value.code == 2 and "--corrections is only used by --distill" in capsys.readouterr().err
-
-
-def full_meta_config(path: str) -> dict:
-    """The experiment config stored in a run folder's newest checkpoint."""
-    from mbptt_mjx import checkpoint as ckpt
-
-    return ckpt.read(ckpt.resolve(path))[1]["config"]
