@@ -71,7 +71,10 @@ def organism_table(rel: str) -> str:
 # bench_cpu_organism_2cores*.json (2026-12-22, the written-out MGU backward) replace bench_cpu.json's organism rows
 # (..._avx2_round1.json: the same command on the later AVX2 host, rows of their own machine),
 # organism_h100_levers/ (2026-12-22, the same code on one H100) bench_gpu_h100.json's
-THROUGHPUT_FILES = ["bench/bicycle_mjx_cse/h200.json", "bench/bicycle_mjx_cse/h200_barriers.json",
+# bicycle_mjx_gpu_ratio/ (2026-12-24, the committed rollout, one H100 and one H200; its h200.json after
+# bicycle_mjx_cse/h200.json, so that the earlier 1,000-ride run stays the one shown; README.md there has every run)
+THROUGHPUT_FILES = ["bench/bicycle_mjx_gpu_ratio/h100.json", "bench/bicycle_mjx_cse/h200.json",
+                    "bench/bicycle_mjx_gpu_ratio/h200.json", "bench/bicycle_mjx_cse/h200_barriers.json",
                     "bench/bicycle_mjx_unrolled/h100_1000.json", "bench/bicycle_mjx_unrolled/h100_10000.json",
                     "bench/bicycle_mjx_unrolled/h100_before_1000.json", "bench/bicycle_mjx_unrolled/cpu_after.json",
                     "bench/bicycle_mjx_unrolled/cpu_before.json",

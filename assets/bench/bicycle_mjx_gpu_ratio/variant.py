@@ -1,0 +1,32 @@
+"""One bench row of the MJX bicycle with a rollout variant: V0 baseline, cse (prevent_cse=False),
+dots (dots_saveable policy + prevent_cse=False), unroll2 (+cse), plain (no remat)."""
+import functools, json, sys, time, types
+import jax
+import mbptt_mjx.learn.rollout as R
+from mbptt_mjx import bench, compile_cache
+variant, body, batch, steps, out = sys.argv[1], sys.argv[2], int(sys.argv[3]), int(sys.argv[4]), sys.argv[5]
+compile_only = len(sys.argv) > 6 and sys.argv[6] == "compile"
+cache = sys.argv[7] if len(sys.argv) > 7 else None
+if cache:
+    compile_cache.enable(cache)
+kw = {}
+if variant in ("cse", "unroll2"):
+    kw = dict(prevent_cse=False)
+if variant == "dots":
+    kw = dict(prevent_cse=False, policy=jax.checkpoint_policies.dots_saveable)
+if variant == "nothing":
+    kw = dict(prevent_cse=False, policy=jax.checkpoint_policies.nothing_saveable)
+if kw:
+    shim = types.ModuleType("jaxshim"); shim.__dict__.update(jax.__dict__)
+    shim.checkpoint = functools.partial(jax.checkpoint, **kw)
+    R.jax = shim
+t0 = time.perf_counter()
+row = bench.throughput("bicycle", body, batch, steps=steps, remat=variant != "plain",
+                       unroll=2 if variant == "unroll2" else 1, compile_only=compile_only)
+row["variant"] = variant; row["wall_s"] = time.perf_counter() - t0
+try:
+    st = jax.devices()[0].memory_stats() or {}
+    row["peak_bytes_in_use"] = st.get("peak_bytes_in_use"); row["bytes_limit"] = st.get("bytes_limit")
+except Exception as e:
+    row["memory_stats_error"] = repr(e)
+print(json.dumps(row)); json.dump(row, open(out, "w"), indent=1)
