@@ -5,7 +5,9 @@ Runs every baseline of RUNS with `mbptt_mjx.baselines.sb3.run_baseline` (the
 engine of `mbptt baselines run`) and writes one result file per run under
 assets/baselines/ (schema mbptt-baselines/1, written atomically; a run whose
 file exists with the same config is skipped, so an interrupted script
-resumes). For the organism it also trains our BPTT on the same tasks
+resumes; a run stopped mid-way continues from its checkpoint, kept under
+runs/baselines/ while it lasts, exactly where it was: `run_baseline`'s
+`checkpoint`, rewritten after every evaluation). For the organism it also trains our BPTT on the same tasks
 (`bptt_<task>.json`: validation return against environment steps and
 wall-clock time, same validation set) and draws both on one plot
 (`organism_<task>.png`: against environment steps and against training time).
@@ -38,6 +40,7 @@ ALGOS = tuple(dict.fromkeys(a for algos in ENV_ALGOS.values() for a in algos))  
 from mbptt_mjx.maze.mazes import MAZES  # noqa: E402
 
 OUT = ROOT / "assets" / "baselines"
+CHECKPOINTS = ROOT / "runs" / "baselines"  # unfinished runs (ignored by git), mirroring OUT's folders
 # One budget per environment, the same for every agent (the issue's rule); the organism's 90,000 steps are 30
 # of the off-policy agents' 3,000-step rounds (SAC: about 8 ms per step on one core here, 12 min per seed).
 MAZE_STEPS, ORGANISM_STEPS = 30_000, 90_000
@@ -69,6 +72,12 @@ BPTT_EVAL_EVERY = 10  # iterations between validations (fixed: 30,000 environmen
 
 def result_path(cfg: BaselineConfig, folder: Path | None = None) -> Path:
     return (folder or OUT) / f"{cfg.label()}.json"
+
+
+def checkpoint_path(cfg: BaselineConfig, path: Path) -> Path:
+    """Where the run of `cfg` (its seed range) that will write `path` keeps its checkpoint."""
+    last = cfg.first_seed + cfg.seeds - 1
+    return CHECKPOINTS / path.parent.relative_to(OUT) / f"{path.stem}.seeds{cfg.first_seed}-{last}.checkpoint.pkl"
 
 
 def lr_folder(lr: float) -> Path:
@@ -125,12 +134,16 @@ def run_baselines(only: str | None, dry: bool, runs: list[BaselineConfig] = RUNS
             continue
         t0 = time.time()
         path.parent.mkdir(parents=True, exist_ok=True)
-        r = run_baseline(todo)
-        r["elapsed_s"] = time.time() - t0
+        ckpt = checkpoint_path(todo, path)
+        if ckpt.exists():
+            print(f"resume {path.name} from {ckpt.relative_to(ROOT)}", file=sys.stderr)
+        r = run_baseline(todo, checkpoint=ckpt, resume=True)
+        r["elapsed_s"] = time.time() - t0  # this process's share, when resumed
         if have:
             r = merge_results([json.loads(path.read_text()), r])
             r["elapsed_s"] = sum(p["elapsed_s"] or 0.0 for p in r["merged_from"])
         atomic_write_json(path, r)
+        ckpt.unlink(missing_ok=True)
         print(f"{path.name}: {r['final']['mean']:.2f} ± {r['final']['stderr']:.2f} ({r['elapsed_s']:.0f} s)",
               file=sys.stderr)
 

@@ -109,6 +109,7 @@ def test_cli_writes_the_result_file_and_prints_the_same_json(sb3, tmp_path, caps
     printed = json.loads(capsys.readouterr().out)
     written = json.loads((out / "maze-small_corridor-none-dqn.json").read_text())
     assert printed == written and written["config"]["memory"] == "none"
+    assert not list(out.glob("*.checkpoint.pkl"))  # the result is written: the run's checkpoint is gone
     check_schema(written, BaselineConfig(env="maze", algo="dqn", maze="small_corridor", memory="none",
                                          timesteps=200))
 
@@ -148,3 +149,93 @@ def test_merged_seed_ranges_score_like_one_run_over_all_seeds_and_refuse_what_is
         merge_results([_result(0, [1.0]), _result(2, [2.0])])
     with pytest.raises(ValueError, match="different environment steps"):
         merge_results([_result(0, [1.0]), _result(1, [2.0], steps=(0, 4, 10))])
+
+
+# ---- checkpoints: a run stopped mid-way and resumed scores as one that never stopped ----------
+RESUMABLE = {  # off-policy on the organism (replay buffer, action noise, torch's noise), on-policy on the maze
+    "td3": (dict(env="organism", algo="td3", task="poe", memory="mgu", memory_nodes=4, timesteps=600,
+                 update_every=60, eval_every=150, val_episodes=50), 3),  # stopped at its third evaluation
+    "a2c": (dict(env="maze", algo="a2c", maze="small_corridor", timesteps=300, eval_every=100, seeds=2),
+            6),  # stopped in the second seed, the first one done
+}
+
+
+def _stopping_evaluator(monkeypatch, stop_at: int) -> list[int]:
+    """make_evaluator's evaluations, with a Ctrl-C raised at the `stop_at`-th one (counted across runs)."""
+    import mbptt_mjx.baselines.sb3 as sb3mod
+
+    real, calls = sb3mod.make_evaluator, []
+
+    def make(cfg):
+        evaluate, metric = real(cfg)
+
+        def stopping(model):
+            calls.append(int(model.num_timesteps))
+            if len(calls) == stop_at:
+                raise KeyboardInterrupt
+            return evaluate(model)
+
+        return stopping, metric
+
+    monkeypatch.setattr(sb3mod, "make_evaluator", make)
+    return calls
+
+
+@pytest.mark.parametrize("algo", sorted(RESUMABLE))
+def test_a_run_stopped_and_resumed_from_its_checkpoint_equals_one_that_never_stopped(sb3, algo, tmp_path,
+                                                                                    monkeypatch):
+    from mbptt_mjx.baselines.sb3 import run_baseline
+
+    kwargs, stop_at = RESUMABLE[algo]
+    cfg = BaselineConfig(**kwargs)
+    whole = run_baseline(cfg, progress=False)
+    ckpt = tmp_path / "run.ckpt"
+    calls = _stopping_evaluator(monkeypatch, stop_at)
+    with pytest.raises(KeyboardInterrupt):
+        run_baseline(cfg, progress=False, checkpoint=ckpt)
+    assert ckpt.exists() and not list(tmp_path.glob(".*.tmp"))  # the last good checkpoint, nothing half-written
+    with pytest.raises(ValueError, match="holds the checkpoint of an unfinished run; resume it"):
+        run_baseline(cfg, progress=False, checkpoint=ckpt)  # refused without resume: nothing overwritten
+    resumed = run_baseline(cfg, progress=False, checkpoint=ckpt, resume=True)
+    assert resumed["final"]["per_seed"] == whole["final"]["per_seed"]  # to the last bit
+    assert resumed["curve"]["per_seed"] == whole["curve"]["per_seed"]
+    assert resumed["curve"]["env_steps"] == whole["curve"]["env_steps"]
+    (at,) = resumed["resumed"]
+    assert at["seed"] == cfg.first_seed + cfg.seeds - 1 and 0 < at["at_step"] < calls[-1] and "resumed" not in whole
+    check_schema(resumed, cfg)
+
+
+def test_a_checkpoint_of_another_run_or_no_checkpoint_at_all_is_refused_naming_it(sb3, tmp_path):
+    from mbptt_mjx.baselines.sb3 import read_checkpoint
+
+    bad = tmp_path / "junk.ckpt"
+    bad.write_bytes(b"not a pickle")
+    cfg = BaselineConfig(**RESUMABLE["a2c"][0])
+    with pytest.raises(ValueError, match="is not a readable baselines checkpoint"):
+        read_checkpoint(bad, cfg)
+    import pickle
+
+    from mbptt_mjx.baselines.sb3 import CHECKPOINT_SCHEMA
+    import dataclasses
+
+    other = tmp_path / "other.ckpt"
+    other.write_bytes(pickle.dumps({"schema": CHECKPOINT_SCHEMA, "config": dataclasses.asdict(
+        dataclasses.replace(cfg, timesteps=999)), "finished": [], "current": None, "resumed": []}))
+    with pytest.raises(ValueError, match="is a checkpoint of another run: timesteps 999 there, 300 here"):
+        read_checkpoint(other, cfg)
+
+
+def test_the_cli_keeps_an_unfinished_run_and_resumes_it_only_when_asked(sb3, tmp_path, capsys):
+    argv = ["baselines", "run", "--env", "maze", "--algo", "a2c", "--maze", "small_corridor", "--timesteps", "300",
+            "--no-progress"]
+    assert main([*argv, "--resume"]) == 2
+    assert "--resume continues the run kept in an --out folder; give --out DIR" in capsys.readouterr().err
+    out = tmp_path / "res"
+    out.mkdir()
+    kept = out / "maze-small_corridor-table-a2c.checkpoint.pkl"
+    kept.write_bytes(b"an unfinished run")
+    assert main([*argv, "--out", str(out)]) == 2
+    assert "holds an unfinished run of maze-small_corridor-table-a2c; pass --resume" in capsys.readouterr().err
+    assert kept.read_bytes() == b"an unfinished run"  # nothing overwritten
+    assert main([*argv, "--out", str(out), "--resume"]) == 2
+    assert "is not a readable baselines checkpoint" in capsys.readouterr().err

@@ -293,6 +293,14 @@ def test_the_baselines_script_gives_every_agent_of_an_env_one_budget_and_filters
     for env in ("maze", "organism"):
         budgets = {(c.timesteps, c.seeds) for c in script.RUNS if c.env == env}
         assert len(budgets) == 1, (env, budgets)
+    # an unfinished run keeps its checkpoint outside assets/, one file per seed range
+    import dataclasses
+
+    long = script.LONG_RUNS[0]
+    ckpt = script.checkpoint_path(long, script.result_path(long, script.LONG))
+    later = dataclasses.replace(long, first_seed=1, seeds=2)
+    assert ckpt.parent == script.CHECKPOINTS / "long" and script.CHECKPOINTS.relative_to(script.ROOT).parts[0] == "runs"
+    assert ckpt != script.checkpoint_path(later, script.result_path(long, script.LONG))
     monkeypatch.setattr(script, "OUT", tmp_path / "results")  # none done yet: the dry run lists them all
     assert script.main(["--only", "organism", "--algos", "sac,ppo", "--dry-run"]) == 0
     lines = capsys.readouterr().out.splitlines()
@@ -326,8 +334,6 @@ def test_the_baselines_script_gives_every_agent_of_an_env_one_budget_and_filters
             f"added to the 2 done)") in capsys.readouterr().out.splitlines()
     # the learning-rate sweep: each run is a POE run of the main table but for its rate (and seed 0 alone),
     # in a folder of its rate, and a result of another rate is not taken as done
-    import dataclasses
-
     main_poe = {c.algo: c for c in script.RUNS if c.env == "organism" and c.task == "poe"}
     assert {c.lr for c in script.LR_RUNS} == set(script.LR_RATES) and None not in script.LR_RATES
     for c in script.LR_RUNS:

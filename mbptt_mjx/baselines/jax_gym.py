@@ -10,6 +10,10 @@ Seeding: ``reset(seed=s)`` restarts the env's key at ``jax.random.key(s)``;
 every reset (seeded or not) splits it, and the episode is ``jax_env.reset`` of
 the split key, so a seed fixes the whole sequence of episodes.
 
+:meth:`JaxGymEnv.snapshot` and :meth:`JaxGymEnv.restore` carry the env's
+place in that sequence (its key, the episode's state, gymnasium's generator)
+across processes, so that a resumed training run continues it step for step.
+
 Subclasses say how a gymnasium action becomes the JAX env's
 (:meth:`JaxGymEnv.to_jax_action`), how a finished episode ended
 (:meth:`JaxGymEnv.ends`) and what the info holds (:meth:`JaxGymEnv.info`).
@@ -28,6 +32,10 @@ import numpy as np
 def _host(info: dict) -> dict:
     """The info dict with Python scalars (what gymnasium's users print and compare)."""
     return {k: np.asarray(v).item() for k, v in info.items()}
+
+
+def _is_key(x: Any) -> bool:
+    return jax.dtypes.issubdtype(getattr(x, "dtype", None), jax.dtypes.prng_key)
 
 
 class JaxGymEnv(gym.Env):
@@ -84,6 +92,31 @@ class JaxGymEnv(gym.Env):
         self._state, out = self._step(self._state, action)
         obs, reward, terminated, truncated, info = jax.device_get(out)
         return obs, float(reward), bool(terminated), bool(truncated), _host(info)
+
+    # ---- a resumed run --------------------------------------------------------------------------
+    def snapshot(self) -> dict[str, Any]:
+        """Where this env is in its episode stream, as host values (picklable): the key, the
+        current episode's state (its leaves; key leaves as their data) and gymnasium's generator."""
+        leaves = None if self._state is None else [
+            ("key", np.asarray(jax.random.key_data(x))) if _is_key(x) else ("array", np.asarray(x))
+            for x in jax.tree.leaves(self._state)]
+        return {"key": None if self._key is None else np.asarray(jax.random.key_data(self._key)),
+                "state": leaves, "np_random": self.np_random.bit_generator.state}
+
+    def restore(self, snap: dict[str, Any]) -> None:
+        """Continue from `snap` (a :meth:`snapshot` of an env built with the same arguments)."""
+        self.np_random.bit_generator.state = snap["np_random"]
+        self._key = None if snap["key"] is None else jax.random.wrap_key_data(jnp.asarray(snap["key"]))
+        if snap["state"] is None:
+            self._state = None
+            return
+        template, tree = jax.tree.flatten(self._reset(jax.random.key(0)))
+        if len(template) != len(snap["state"]):
+            raise ValueError(f"the snapshot holds {len(snap['state'])} state leaves, this env's state has "
+                             f"{len(template)}: not a snapshot of this env")
+        leaves = [jax.random.wrap_key_data(jnp.asarray(v), impl=jax.random.key_impl(t)) if kind == "key"
+                  else jnp.asarray(v, t.dtype) for (kind, v), t in zip(snap["state"], template)]
+        self._state = jax.tree.unflatten(tree, leaves)
 
     # ---- a frozen batched policy on a fixed set of episodes ----------------------------------
     def frozen_rollout(self, act: Callable[[np.ndarray], np.ndarray], seed: int, episodes: int):

@@ -16,6 +16,7 @@ tour of :func:`tour_steps` uses. No JAX here (the maze is pure Python).
 
 from __future__ import annotations
 
+import copy
 from typing import Any, Callable
 
 import gymnasium as gym
@@ -80,6 +81,20 @@ class MazeGymEnv(gym.Env):
         terminated = pos == self._env.exit
         truncated = bool(done and not terminated)
         return self._obs(), float(reward), bool(terminated), truncated, self._info(bumped)
+
+
+    def snapshot(self) -> dict[str, Any]:
+        """Where this env is (the maze env's position, memory bits, exit rotation and step count,
+        and gymnasium's generator), picklable: what a resumed training run continues from."""
+        return {"env": copy.deepcopy(self._env), "np_random": self.np_random.bit_generator.state}
+
+    def restore(self, snap: dict[str, Any]) -> None:
+        """Continue from `snap` (a :meth:`snapshot` of an env of the same maze)."""
+        if snap["env"].maze.name != self.maze.name:
+            raise ValueError(f"the snapshot is of maze {snap['env'].maze.name!r}, this env's is {self.maze.name!r}")
+        self._env = copy.deepcopy(snap["env"])
+        self._env.maze = self.maze
+        self.np_random.bit_generator.state = snap["np_random"]
 
 
 def tour_steps(env: MazeGymEnv, act: Callable[[np.ndarray], int]) -> list[int]:

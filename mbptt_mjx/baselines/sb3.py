@@ -23,6 +23,13 @@ Gaussian action noise of 0.1 (SB3 adds none by default).
 
 The agents run on the CPU with one torch thread: these networks are far too
 small for a second thread or a GPU to pay.
+
+Checkpoints (:func:`run_baseline`'s `checkpoint` and `resume`): one pickle,
+rewritten atomically after each evaluation and each seed, holds everything
+the run needs to go on exactly where it was (the agent by SB3's own save, the
+replay buffer's filled part, every generator, the env's place in its episode
+stream, SB3's Monitor bookkeeping, the curve, the seeds done), so a resumed
+run's result equals an uninterrupted one's bit for bit.
 """
 
 from __future__ import annotations
@@ -33,6 +40,7 @@ import os
 import platform
 import sys
 import time
+from pathlib import Path
 from typing import Any, Callable
 
 import numpy as np
@@ -40,6 +48,9 @@ import numpy as np
 from mbptt_mjx.baselines.config import OFF_POLICY, BaselineConfig
 
 SCHEMA = "mbptt-baselines/1"
+CHECKPOINT_SCHEMA = "mbptt-baselines-checkpoint/1"
+_MONITOR_STATE = ("rewards", "needs_reset", "episode_returns", "episode_lengths", "episode_times", "total_steps")
+_BUFFER_ARRAYS = ("observations", "next_observations", "actions", "rewards", "dones", "timeouts")
 
 
 def make_gym_env(cfg: BaselineConfig):
@@ -72,13 +83,12 @@ def hyperparameters(cfg: BaselineConfig) -> dict[str, Any]:
 
 def make_model(cfg: BaselineConfig, env, seed: int):
     """The SB3 agent of `cfg` on `env`, seeded."""
-    import stable_baselines3 as sb3
     import torch
 
     hp = hyperparameters(cfg)
     act = {"tanh": torch.nn.Tanh, "relu": torch.nn.ReLU}[hp.pop("activation")]
     net = hp.pop("net_arch")
-    cls = {"ppo": sb3.PPO, "a2c": sb3.A2C, "dqn": sb3.DQN, "sac": sb3.SAC, "ddpg": sb3.DDPG, "td3": sb3.TD3}[cfg.algo]
+    cls = _agent_class(cfg.algo)
     kwargs: dict[str, Any] = dict(hp)
     if "train_freq" in kwargs:
         kwargs["train_freq"] = (kwargs["train_freq"], "step")
@@ -142,41 +152,195 @@ def _stderr(xs: list[float]) -> float:
     return float(np.std(xs, ddof=1) / math.sqrt(len(xs))) if len(xs) > 1 else 0.0
 
 
-def run_baseline(cfg: BaselineConfig, progress: bool = True) -> dict[str, Any]:
-    """Train and score `cfg.seeds` seeds of `cfg` (module docstring); the JSON-ready result."""
+def _rng_state(model) -> dict[str, Any]:
+    """Every generator an SB3 agent draws from: Python's, NumPy's global one (replay sampling,
+    action noise, minibatch order), torch's (stochastic policies) and the action space's (the
+    random actions before `learning_starts`)."""
+    import random
+
+    import torch
+
+    return {"python": random.getstate(), "numpy": np.random.get_state(), "torch": torch.get_rng_state(),
+            "action_space": model.action_space.np_random.bit_generator.state}
+
+
+def _set_rng_state(model, state: dict[str, Any]) -> None:
+    import random
+
+    import torch
+
+    random.setstate(state["python"])
+    np.random.set_state(state["numpy"])
+    torch.set_rng_state(state["torch"])
+    model.action_space.np_random.bit_generator.state = state["action_space"]
+
+
+def _buffer_state(buf) -> dict[str, Any]:
+    """The filled part of an off-policy agent's replay buffer (SB3 leaves it out of `save`)."""
+    n = buf.buffer_size if buf.full else buf.pos
+    return {"pos": buf.pos, "full": buf.full,
+            **{k: getattr(buf, k)[:n].copy() for k in _BUFFER_ARRAYS if hasattr(buf, k)}}
+
+
+def _set_buffer_state(buf, state: dict[str, Any]) -> None:
+    for k in _BUFFER_ARRAYS:
+        if k in state:
+            getattr(buf, k)[:len(state[k])] = state[k]
+    buf.pos, buf.full = state["pos"], state["full"]
+
+
+def _monitor(model):
+    """The Monitor wrapper SB3 put around our env (its episode bookkeeping is part of the run)."""
+    return model.get_env().envs[0]
+
+
+def _agent_state(model) -> dict[str, Any]:
+    """What a resumed run needs of an agent mid-run (at the start of a rollout): SB3's own save
+    (weights, optimisers, step counters, last observation), the replay buffer, every generator,
+    the env's place in its episode stream and the Monitor's episode bookkeeping."""
+    import io
+
+    f = io.BytesIO()
+    model.save(f)
+    buf = getattr(model, "replay_buffer", None)
+    mon = _monitor(model)
+    return {"model": f.getvalue(), "buffer": None if buf is None else _buffer_state(buf),
+            "rng": _rng_state(model), "env": mon.unwrapped.snapshot(),
+            "monitor": {k: getattr(mon, k) for k in _MONITOR_STATE}}
+
+
+def _restore_agent(cfg: BaselineConfig, env, state: dict[str, Any]):
+    """The agent of :func:`_agent_state` on a fresh env of `cfg`, ready to continue."""
+    import io
+
+    cls = _agent_class(cfg.algo)
+    model = cls.load(io.BytesIO(state["model"]), env=env, device="cpu", force_reset=False)
+    if state["buffer"] is not None:
+        _set_buffer_state(model.replay_buffer, state["buffer"])
+    mon = _monitor(model)
+    for k, v in state["monitor"].items():
+        setattr(mon, k, v)
+    mon.unwrapped.restore(state["env"])
+    _set_rng_state(model, state["rng"])  # last: loading the agent seeds every generator again
+    return model
+
+
+def _agent_class(algo: str):
+    import stable_baselines3 as sb3
+
+    return {"ppo": sb3.PPO, "a2c": sb3.A2C, "dqn": sb3.DQN, "sac": sb3.SAC, "ddpg": sb3.DDPG, "td3": sb3.TD3}[algo]
+
+
+def read_checkpoint(path: str | os.PathLike, cfg: BaselineConfig) -> dict[str, Any]:
+    """The checkpoint of `cfg`'s run at `path`; a file that is not one, or one of another run
+    (any config field differs), is refused naming what differs."""
+    import pickle
+
+    try:
+        blob = pickle.loads(Path(path).read_bytes())
+    except Exception as e:  # noqa: BLE001 - whatever unpickling a damaged file raises
+        raise ValueError(f"{str(path)!r} is not a readable baselines checkpoint ({type(e).__name__}: {e})") from None
+    if not isinstance(blob, dict) or blob.get("schema") != CHECKPOINT_SCHEMA:
+        raise ValueError(f"{str(path)!r} is not a baselines checkpoint (schema {CHECKPOINT_SCHEMA})")
+    want = dataclasses.asdict(cfg)
+    differ = sorted(k for k in set(want) | set(blob["config"]) if want.get(k) != blob["config"].get(k))
+    if differ:
+        raise ValueError(f"{str(path)!r} is a checkpoint of another run: "
+                         + ", ".join(f"{k} {blob['config'].get(k)!r} there, {want.get(k)!r} here" for k in differ))
+    return blob
+
+
+def run_baseline(cfg: BaselineConfig, progress: bool = True, checkpoint: str | os.PathLike | None = None,
+                 resume: bool = False) -> dict[str, Any]:
+    """Train and score `cfg.seeds` seeds of `cfg` (module docstring); the JSON-ready result.
+
+    `checkpoint`: a file that the run keeps its state in, written atomically at the first
+    rollout start after each evaluation and after each seed (the agent mid-run with its replay
+    buffer, every generator, the env's episode stream, the curve so far, the seeds done). With
+    `resume` a run continues from it exactly where it was written: the result equals an
+    uninterrupted run's (the wall-clock times aside; the result's ``resumed`` says where it was
+    resumed). An existing checkpoint without `resume` is refused (nothing is overwritten), as is
+    one of another run; `resume` without one starts afresh. The caller removes the file once
+    it has written the result."""
+    import pickle
+
     import torch
     from stable_baselines3.common.callbacks import BaseCallback
 
+    from mbptt_mjx.checkpoint import atomic_write_bytes
+
     torch.set_num_threads(1)
+    blob: dict[str, Any] = {"schema": CHECKPOINT_SCHEMA, "config": dataclasses.asdict(cfg), "finished": [],
+                            "current": None, "resumed": []}
+    if checkpoint is not None and Path(checkpoint).exists():
+        if not resume:
+            raise ValueError(f"{str(checkpoint)!r} holds the checkpoint of an unfinished run; resume it "
+                             "(--resume) or remove the file (nothing was overwritten)")
+        blob = read_checkpoint(checkpoint, cfg)
+        cur = blob["current"]
+        blob["resumed"].append({"seed": cur["seed"] if cur else cfg.first_seed + len(blob["finished"]),
+                                "at_step": cur["curve"]["num_timesteps"] if cur else 0, "machine": machine()})
+
+    def save() -> None:
+        if checkpoint is not None:
+            atomic_write_bytes(checkpoint, pickle.dumps(blob, protocol=pickle.HIGHEST_PROTOCOL))
+
     evaluate, metric = make_evaluator(cfg)
     every = cfg.eval_interval
     bar = None
     if progress:
         from tqdm import tqdm
 
-        bar = tqdm(total=cfg.seeds * cfg.timesteps, desc=cfg.label(), unit="step", file=sys.stderr,
-                   mininterval=1.0, unit_scale=True)
+        done_steps = cfg.timesteps * len(blob["finished"]) + (
+            blob["current"]["curve"]["num_timesteps"] if blob["current"] else 0)
+        bar = tqdm(total=cfg.seeds * cfg.timesteps, initial=done_steps, desc=cfg.label(), unit="step",
+                   file=sys.stderr, mininterval=1.0, unit_scale=True)
 
     class Curve(BaseCallback):
-        """Scores the agent every `every` steps; the clock runs only while it trains."""
+        """Scores the agent every `every` steps (the clock runs only while it trains) and writes
+        the checkpoint at the first rollout start after each score."""
 
-        def __init__(self):
+        def __init__(self, seed: int, restored: dict | None = None):
             super().__init__()
+            self.seed = seed
             self.steps, self.values, self.wall = [], [], []
-            self.train_s, self.t0, self.next = 0.0, None, 0
+            self.train_s, self.t0, self.next, self.save_due = 0.0, None, 0, False
+            if restored:
+                self.steps, self.values, self.wall = restored["steps"], restored["values"], restored["wall"]
+                self.train_s, self.next = restored["train_s"], restored["next"]
 
-        def score(self, at: int) -> None:
+        def pause(self) -> None:
             if self.t0 is not None:
                 self.train_s += time.perf_counter() - self.t0
+            self.t0 = None
+
+        def score(self, at: int) -> None:
+            self.pause()
             value, _ = evaluate(self.model)
             self.steps.append(int(at))
             self.values.append(value)
             self.wall.append(self.train_s)
             self.next = at + every
+            self.save_due = True
             self.t0 = time.perf_counter()
 
+        def record(self) -> dict[str, Any]:
+            return {"steps": self.steps, "values": self.values, "wall": self.wall, "train_s": self.train_s,
+                    "next": self.next, "num_timesteps": int(self.model.num_timesteps)}
+
         def _on_training_start(self) -> None:
-            self.score(0)
+            if self.steps:  # resumed: scored at 0 before
+                self.t0 = time.perf_counter()
+            else:
+                self.score(0)
+
+        def _on_rollout_start(self) -> None:
+            if self.save_due and checkpoint is not None and 0 < self.num_timesteps < cfg.timesteps:
+                self.pause()
+                blob["current"] = {"seed": self.seed, "curve": self.record(), **_agent_state(self.model)}
+                save()
+                self.save_due = False
+                self.t0 = time.perf_counter()
 
         def _on_step(self) -> bool:
             if bar is not None:
@@ -185,42 +349,54 @@ def run_baseline(cfg: BaselineConfig, progress: bool = True) -> dict[str, Any]:
                 self.score(self.num_timesteps)
             return True
 
-    per_seed, details, curves, train_time = [], [], [], []
     try:
-        for seed in range(cfg.first_seed, cfg.first_seed + cfg.seeds):
+        for seed in range(cfg.first_seed + len(blob["finished"]), cfg.first_seed + cfg.seeds):
             env = make_gym_env(cfg)
-            model = make_model(cfg, env, seed)
-            cb = Curve()
-            model.learn(total_timesteps=cfg.timesteps, callback=cb)
-            cb.train_s += time.perf_counter() - cb.t0
+            cur = blob["current"]
+            if cur is not None and cur["seed"] == seed:
+                model = _restore_agent(cfg, env, cur)
+                cb = Curve(seed, cur["curve"])
+                remaining = cfg.timesteps - int(model.num_timesteps)
+                model.learn(total_timesteps=remaining, callback=cb, reset_num_timesteps=False)
+            else:
+                model = make_model(cfg, env, seed)
+                cb = Curve(seed)
+                model.learn(total_timesteps=cfg.timesteps, callback=cb)
+            cb.pause()
             value, detail = evaluate(model)
             cb.steps.append(int(model.num_timesteps))
             cb.values.append(value)
             cb.wall.append(cb.train_s)
-            per_seed.append(value)
-            details.append(detail)
-            curves.append(cb)
-            train_time.append(cb.train_s)
+            blob["finished"].append({"seed": seed, "value": value, "detail": detail, "steps": cb.steps,
+                                     "values": cb.values, "wall": cb.wall, "train_s": cb.train_s})
+            blob["current"] = None
+            save()
             env.close()
     finally:
         if bar is not None:
             bar.close()
-    n_points = min(len(c.steps) for c in curves)
-    per_seed_curve = [c.values[:n_points] for c in curves]
-    return {
+    done = blob["finished"]
+    per_seed = [d["value"] for d in done]
+    n_points = min(len(d["steps"]) for d in done)
+    per_seed_curve = [d["values"][:n_points] for d in done]
+    result = {
         "schema": SCHEMA,
         "label": cfg.label(),
         "config": {**dataclasses.asdict(cfg), "memory": cfg.memory_name, "eval_every": every},
         "hyperparameters": hyperparameters(cfg),
         "metric": metric,
         "final": {"mean": float(np.mean(per_seed)), "stderr": _stderr(per_seed), "per_seed": per_seed,
-                  "details": details, "seeds": list(range(cfg.first_seed, cfg.first_seed + cfg.seeds))},
-        "curve": {"env_steps": curves[0].steps[:n_points], "mean": [float(v) for v in np.mean(per_seed_curve, 0)],
-                  "per_seed": per_seed_curve, "wall_s": [c.wall[:n_points] for c in curves]},
-        "train_time_s": train_time,
+                  "details": [d["detail"] for d in done],
+                  "seeds": list(range(cfg.first_seed, cfg.first_seed + cfg.seeds))},
+        "curve": {"env_steps": done[0]["steps"][:n_points], "mean": [float(v) for v in np.mean(per_seed_curve, 0)],
+                  "per_seed": per_seed_curve, "wall_s": [d["wall"][:n_points] for d in done]},
+        "train_time_s": [d["train_s"] for d in done],
         "machine": machine(),
         "versions": versions(),
     }
+    if blob["resumed"]:
+        result["resumed"] = blob["resumed"]
+    return result
 
 
 def merge_results(parts: list[dict[str, Any]]) -> dict[str, Any]:

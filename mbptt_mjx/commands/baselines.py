@@ -37,13 +37,23 @@ def cmd_run(args: argparse.Namespace) -> int:
         raise CLIError(f"`mbptt baselines` needs {', '.join(missing)}: pip install torch==2.13.0 (the CPU build), "
                        "then pip install -e '.[baselines]' (README)")
     out = Path(args.out) if args.out else None
+    if args.resume and out is None:
+        raise CLIError("--resume continues the run kept in an --out folder; give --out DIR")
+    checkpoint = None
     if out is not None:
         from mbptt_mjx.commands.common import prepare_out_dir
 
         prepare_out_dir(out)
+        checkpoint = out / f"{cfg.label()}.checkpoint.pkl"
+        if checkpoint.exists() and not args.resume:
+            raise CLIError(f"{str(checkpoint)!r} holds an unfinished run of {cfg.label()}; pass --resume to "
+                           "continue it, or choose another --out (nothing was overwritten)")
     from mbptt_mjx.baselines.sb3 import run_baseline
 
-    result = run_baseline(cfg, progress=not args.no_progress)
+    try:
+        result = run_baseline(cfg, progress=not args.no_progress, checkpoint=checkpoint, resume=args.resume)
+    except ValueError as e:  # a checkpoint of another run, or not one at all
+        raise CLIError(str(e)) from None
     f = result["final"]
     log(f"{cfg.label()}: {result['metric']['name']}: {f['mean']:.2f} ± {f['stderr']:.2f} (s.e. over "
         f"{cfg.seeds} seed{'s' * (cfg.seeds > 1)}; per seed {', '.join(f'{v:.2f}' for v in f['per_seed'])})")
@@ -52,6 +62,7 @@ def cmd_run(args: argparse.Namespace) -> int:
 
         path = out / f"{cfg.label()}.json"
         atomic_write_json(path, result)
+        checkpoint.unlink(missing_ok=True)  # the result holds everything the checkpoint did but the agent
         log(f"wrote {path}")
     if args.json:
         emit_json(result)
@@ -83,7 +94,13 @@ def register(subparsers) -> None:
     add_field_options(r, BaselineConfig, OPTIONS)
     r.add_argument("--eval-every", type=positive_int, help=docs["eval_every"])
     r.add_argument("--lr", type=positive_float, help=docs["lr"])
-    r.add_argument("--out", help="folder for the result file <env>-<...>-<algo>.json (written atomically)")
+    r.add_argument("--out", help="folder for the result file <env>-<...>-<algo>.json (written atomically) and, "
+                                 "while the run lasts, its checkpoint <label>.checkpoint.pkl (rewritten "
+                                 "atomically after each evaluation and each seed; removed once the result is "
+                                 "written)")
+    r.add_argument("--resume", action="store_true",
+                   help="continue the unfinished run whose checkpoint is in --out, exactly where it was "
+                        "written (same options; the result equals an uninterrupted run's)")
     r.add_argument("--no-progress", action="store_true", help="no progress bar")
     r.add_argument("--json", action="store_true", help="print the result (schema mbptt-baselines/1) as one JSON "
                                                        "object on stdout")
