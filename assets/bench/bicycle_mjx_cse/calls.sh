@@ -15,6 +15,6 @@ for r in $ROWS; do v=${r%:*}; b=${r#*:}
   if [ -f $L/time_${v}_$b.json ]; then python3 -c "import json; print(json.dumps(json.load(open('$L/time_${v}_$b.json'))))" >> $OUT/rows.jsonl
     python3 -c "import json; r=json.load(open('$L/time_${v}_$b.json')); print('$v', r['batch'], r['steps'], '%.4g %.4g %.3f' % (r['control_steps_per_s_forward'], r['control_steps_per_s_grad'], r['grad_over_forward']), 'wall %.0f' % r['wall_s'])"
   else echo "$v $b failed"; tail -n 3 $L/tlog_${v}_$b.txt; fi
-  echo "  at $(( $(date +%s) - t0 )) s"
+  echo "  at $(( $(date +%s) - t0 )) s"; (cd $L && tar czf $OUT/logs.tgz *.json *.txt)
 done
 cd $L && tar czf $OUT/logs.tgz *.json *.txt

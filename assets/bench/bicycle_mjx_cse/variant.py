@@ -24,4 +24,9 @@ t0 = time.perf_counter()
 row = bench.throughput("bicycle", body, batch, steps=steps, remat=variant != "plain",
                        unroll=2 if variant == "unroll2" else 1, compile_only=compile_only)
 row["variant"] = variant; row["wall_s"] = time.perf_counter() - t0
+try:
+    st = jax.devices()[0].memory_stats() or {}
+    row["peak_bytes_in_use"] = st.get("peak_bytes_in_use"); row["bytes_limit"] = st.get("bytes_limit")
+except Exception as e:
+    row["memory_stats_error"] = repr(e)
 print(json.dumps(row)); json.dump(row, open(out, "w"), indent=1)
