@@ -141,6 +141,9 @@ def test_merged_seed_ranges_score_like_one_run_over_all_seeds_and_refuse_what_is
     assert m["train_time_s"] == [2.0, 2.0, 2.0]
     assert [(p["first_seed"], p["seeds"], p["machine"]["cpu"]) for p in m["merged_from"]] == [(0, 2, "m0"), (2, 1, "m2")]
     assert "elapsed_s" not in m  # the caller sums the parts' own
+    b["resumed"] = [{"seed": 2, "at_step": 5}]  # a range resumed from its checkpoint keeps saying so
+    m = merge_results([a, b])
+    assert "resumed" not in m and [p.get("resumed") for p in m["merged_from"]] == [None, b["resumed"]]
     # a merged result merges again, keeping where each range ran
     assert [p["first_seed"] for p in merge_results([m, _result(3, [0.0])])["merged_from"]] == [0, 2, 3]
     with pytest.raises(ValueError, match=r"different runs: \['timesteps'\] differ"):
@@ -152,11 +155,17 @@ def test_merged_seed_ranges_score_like_one_run_over_all_seeds_and_refuse_what_is
 
 
 # ---- checkpoints: a run stopped mid-way and resumed scores as one that never stopped ----------
-RESUMABLE = {  # off-policy on the organism (replay buffer, action noise, torch's noise), on-policy on the maze
+RESUMABLE = {  # (config, the evaluation a Ctrl-C stops it at)
+    # off-policy on the organism: replay buffer, Gaussian action noise, torch's target-policy noise
     "td3": (dict(env="organism", algo="td3", task="poe", memory="mgu", memory_nodes=4, timesteps=600,
-                 update_every=60, eval_every=150, val_episodes=50), 3),  # stopped at its third evaluation
-    "a2c": (dict(env="maze", algo="a2c", maze="small_corridor", timesteps=300, eval_every=100, seeds=2),
-            6),  # stopped in the second seed, the first one done
+                 update_every=60, eval_every=150, val_episodes=50), 3),
+    # a stochastic policy (torch's generator) and the entropy coefficient's own optimiser
+    "sac": (dict(env="organism", algo="sac", task="fixed", memory="none", timesteps=360, update_every=60,
+                 eval_every=120, val_episodes=50), 3),
+    # on-policy on the maze, two seeds: stopped in the second seed, the first one done
+    "a2c": (dict(env="maze", algo="a2c", maze="small_corridor", timesteps=300, eval_every=100, seeds=2), 6),
+    # discrete random actions before learning starts (the action space's generator), exploration schedule
+    "dqn": (dict(env="maze", algo="dqn", maze="small_corridor", timesteps=400, eval_every=100), 3),
 }
 
 
@@ -221,7 +230,7 @@ def test_a_checkpoint_of_another_run_or_no_checkpoint_at_all_is_refused_naming_i
     other = tmp_path / "other.ckpt"
     other.write_bytes(pickle.dumps({"schema": CHECKPOINT_SCHEMA, "config": dataclasses.asdict(
         dataclasses.replace(cfg, timesteps=999)), "finished": [], "current": None, "resumed": []}))
-    with pytest.raises(ValueError, match="is a checkpoint of another run: timesteps 999 there, 300 here"):
+    with pytest.raises(ValueError, match=r"is a checkpoint of another run \(config\): timesteps 999 there, 300 here"):
         read_checkpoint(other, cfg)
 
 

@@ -48,6 +48,13 @@ import numpy as np
 from mbptt_mjx.baselines.config import OFF_POLICY, BaselineConfig
 
 SCHEMA = "mbptt-baselines/1"
+
+
+class CheckpointRefused(ValueError):
+    """A run's checkpoint that cannot be used as asked: one that exists without `resume`, one of
+    another run (config or hyper-parameters), or a file that is not one."""
+
+
 CHECKPOINT_SCHEMA = "mbptt-baselines-checkpoint/1"
 _MONITOR_STATE = ("rewards", "needs_reset", "episode_returns", "episode_lengths", "episode_times", "total_steps")
 _BUFFER_ARRAYS = ("observations", "next_observations", "actions", "rewards", "dones", "timeouts")
@@ -176,7 +183,12 @@ def _set_rng_state(model, state: dict[str, Any]) -> None:
 
 
 def _buffer_state(buf) -> dict[str, Any]:
-    """The filled part of an off-policy agent's replay buffer (SB3 leaves it out of `save`)."""
+    """The filled part of an off-policy agent's replay buffer (SB3 leaves it out of `save`).
+    Only SB3's plain buffer with next observations of their own (its default, ours): the memory-
+    saving one keeps the newest next observation past `pos`, a dict buffer other arrays."""
+    if getattr(buf, "optimize_memory_usage", False) or not isinstance(getattr(buf, "observations", None), np.ndarray):
+        raise NotImplementedError("checkpoints keep SB3's plain ReplayBuffer only (no optimize_memory_usage, "
+                                  f"no dict observations); got {type(buf).__name__}")
     n = buf.buffer_size if buf.full else buf.pos
     return {"pos": buf.pos, "full": buf.full,
             **{k: getattr(buf, k)[:n].copy() for k in _BUFFER_ARRAYS if hasattr(buf, k)}}
@@ -197,7 +209,8 @@ def _monitor(model):
 def _agent_state(model) -> dict[str, Any]:
     """What a resumed run needs of an agent mid-run (at the start of a rollout): SB3's own save
     (weights, optimisers, step counters, last observation), the replay buffer, every generator,
-    the env's place in its episode stream and the Monitor's episode bookkeeping."""
+    the env's place in its episode stream and the Monitor's episode bookkeeping. The action noise
+    must be stateless (Gaussian, as :func:`make_model` gives): SB3's `learn` resets it on resume."""
     import io
 
     f = io.BytesIO()
@@ -233,20 +246,24 @@ def _agent_class(algo: str):
 
 def read_checkpoint(path: str | os.PathLike, cfg: BaselineConfig) -> dict[str, Any]:
     """The checkpoint of `cfg`'s run at `path`; a file that is not one, or one of another run
-    (any config field differs), is refused naming what differs."""
+    (any config field or hyper-parameter differs), is refused naming what differs
+    (:class:`CheckpointRefused`). Other library versions are accepted and recorded where the
+    run is resumed."""
     import pickle
 
     try:
         blob = pickle.loads(Path(path).read_bytes())
     except Exception as e:  # noqa: BLE001 - whatever unpickling a damaged file raises
-        raise ValueError(f"{str(path)!r} is not a readable baselines checkpoint ({type(e).__name__}: {e})") from None
+        raise CheckpointRefused(f"{str(path)!r} is not a readable baselines checkpoint ({type(e).__name__}: {e})") from None
     if not isinstance(blob, dict) or blob.get("schema") != CHECKPOINT_SCHEMA:
-        raise ValueError(f"{str(path)!r} is not a baselines checkpoint (schema {CHECKPOINT_SCHEMA})")
-    want = dataclasses.asdict(cfg)
-    differ = sorted(k for k in set(want) | set(blob["config"]) if want.get(k) != blob["config"].get(k))
-    if differ:
-        raise ValueError(f"{str(path)!r} is a checkpoint of another run: "
-                         + ", ".join(f"{k} {blob['config'].get(k)!r} there, {want.get(k)!r} here" for k in differ))
+        raise CheckpointRefused(f"{str(path)!r} is not a baselines checkpoint (schema {CHECKPOINT_SCHEMA})")
+    for what, want, have in (("config", dataclasses.asdict(cfg), blob["config"]),
+                             ("hyper-parameters", hyperparameters(cfg), blob.get("hyperparameters"))):
+        have = have or {}
+        differ = sorted(k for k in set(want) | set(have) if want.get(k) != have.get(k))
+        if differ:
+            raise CheckpointRefused(f"{str(path)!r} is a checkpoint of another run ({what}): " + ", ".join(
+                f"{k} {have.get(k)!r} there, {want.get(k)!r} here" for k in differ))
     return blob
 
 
@@ -270,16 +287,19 @@ def run_baseline(cfg: BaselineConfig, progress: bool = True, checkpoint: str | o
     from mbptt_mjx.checkpoint import atomic_write_bytes
 
     torch.set_num_threads(1)
-    blob: dict[str, Any] = {"schema": CHECKPOINT_SCHEMA, "config": dataclasses.asdict(cfg), "finished": [],
+    blob: dict[str, Any] = {"schema": CHECKPOINT_SCHEMA, "config": dataclasses.asdict(cfg),
+                            "hyperparameters": hyperparameters(cfg), "versions": versions(), "finished": [],
                             "current": None, "resumed": []}
     if checkpoint is not None and Path(checkpoint).exists():
         if not resume:
-            raise ValueError(f"{str(checkpoint)!r} holds the checkpoint of an unfinished run; resume it "
+            raise CheckpointRefused(f"{str(checkpoint)!r} holds the checkpoint of an unfinished run; resume it "
                              "(--resume) or remove the file (nothing was overwritten)")
         blob = read_checkpoint(checkpoint, cfg)
         cur = blob["current"]
-        blob["resumed"].append({"seed": cur["seed"] if cur else cfg.first_seed + len(blob["finished"]),
-                                "at_step": cur["curve"]["num_timesteps"] if cur else 0, "machine": machine()})
+        nxt = cfg.first_seed + len(blob["finished"])  # the seed to go on with (none: all are done)
+        blob["resumed"].append({"seed": cur["seed"] if cur else (nxt if len(blob["finished"]) < cfg.seeds else None),
+                                "at_step": cur["curve"]["num_timesteps"] if cur else 0, "machine": machine(),
+                                "versions": versions(), "written_with": blob.get("versions")})
 
     def save() -> None:
         if checkpoint is not None:
@@ -428,7 +448,7 @@ def merge_results(parts: list[dict[str, Any]]) -> dict[str, Any]:
     per_seed = cat(lambda r: r["final"]["per_seed"])
     curves = cat(lambda r: [c[:n] for c in r["curve"]["per_seed"]])
     return {
-        **{k: v for k, v in parts[0].items() if k not in ("elapsed_s", "merged_from")},
+        **{k: v for k, v in parts[0].items() if k not in ("elapsed_s", "merged_from", "resumed")},
         "config": {**first, "first_seed": c0, "seeds": at - c0},
         "final": {"mean": float(np.mean(per_seed)), "stderr": _stderr(per_seed), "per_seed": per_seed,
                   "details": cat(lambda r: r["final"]["details"]), "seeds": list(range(c0, at))},
@@ -437,5 +457,6 @@ def merge_results(parts: list[dict[str, Any]]) -> dict[str, Any]:
         "train_time_s": cat(lambda r: r["train_time_s"]),
         "merged_from": cat(lambda r: r.get("merged_from") or [
             {"first_seed": r["config"].get("first_seed", 0), "seeds": r["config"]["seeds"],
-             "machine": r.get("machine"), "versions": r.get("versions"), "elapsed_s": r.get("elapsed_s")}]),
+             "machine": r.get("machine"), "versions": r.get("versions"), "elapsed_s": r.get("elapsed_s"),
+             **({"resumed": r["resumed"]} if r.get("resumed") else {})}]),
     }

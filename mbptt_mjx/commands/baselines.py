@@ -48,12 +48,15 @@ def cmd_run(args: argparse.Namespace) -> int:
         if checkpoint.exists() and not args.resume:
             raise CLIError(f"{str(checkpoint)!r} holds an unfinished run of {cfg.label()}; pass --resume to "
                            "continue it, or choose another --out (nothing was overwritten)")
-    from mbptt_mjx.baselines.sb3 import run_baseline
+    from mbptt_mjx.baselines.sb3 import CheckpointRefused, run_baseline
+    from mbptt_mjx.checkpoint import CheckpointError
 
     try:
         result = run_baseline(cfg, progress=not args.no_progress, checkpoint=checkpoint, resume=args.resume)
-    except ValueError as e:  # a checkpoint of another run, or not one at all
+    except CheckpointRefused as e:  # a checkpoint of another run, or not one at all
         raise CLIError(str(e)) from None
+    except CheckpointError as e:  # the checkpoint could not be written (disk full, ...): the last one is kept
+        raise CLIError(f"{e}; the run stopped there: pass --resume to continue from the last checkpoint") from None
     f = result["final"]
     log(f"{cfg.label()}: {result['metric']['name']}: {f['mean']:.2f} ± {f['stderr']:.2f} (s.e. over "
         f"{cfg.seeds} seed{'s' * (cfg.seeds > 1)}; per seed {', '.join(f'{v:.2f}' for v in f['per_seed'])})")
