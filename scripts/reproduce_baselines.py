@@ -113,10 +113,11 @@ def seeds_to_add(cfg: BaselineConfig, path: Path) -> int:
 
 
 def run_baselines(only: str | None, dry: bool, runs: list[BaselineConfig] = RUNS, folder: Path | None = None,
-                  algos: list[str] | None = None) -> None:
-    from mbptt_mjx.baselines.sb3 import merge_results, run_baseline
-    from mbptt_mjx.checkpoint import atomic_write_json
-
+                  algos: list[str] | None = None, seed_by_seed: bool = False) -> None:
+    """Run every config of `runs` not done yet into `folder`. `seed_by_seed`: train one seed at a time and
+    merge each into the result file as it finishes (the long budgets: an hour or more per seed, so that
+    a stopped session keeps every finished seed in the committed file, not only in a checkpoint under
+    the ignored runs/)."""
     for cfg in runs:
         if (only and cfg.env != only) or (algos and cfg.algo not in algos):
             continue
@@ -130,22 +131,36 @@ def run_baselines(only: str | None, dry: bool, runs: list[BaselineConfig] = RUNS
             print(f"would run {cfg.label()} ({cfg.timesteps:,} steps x {cfg.seeds} seeds"
                   + ("" if cfg.lr is None else f", lr {cfg.lr:g}")
                   + (f"; seeds {todo.first_seed}-{todo.first_seed + todo.seeds - 1} added to the {have} done" if have else "")
+                  + ("; seed by seed" if seed_by_seed and todo.seeds > 1 else "")
                   + ")")
             continue
-        t0 = time.time()
-        path.parent.mkdir(parents=True, exist_ok=True)
-        ckpt = checkpoint_path(todo, path)
-        if ckpt.exists():
-            print(f"resume {path.name} from {ckpt.relative_to(ROOT)}", file=sys.stderr)
-        r = run_baseline(todo, checkpoint=ckpt, resume=True)
-        r["elapsed_s"] = time.time() - t0  # this process's share, when resumed
-        if have:
-            r = merge_results([json.loads(path.read_text()), r])
-            r["elapsed_s"] = sum(p["elapsed_s"] or 0.0 for p in r["merged_from"])
-        atomic_write_json(path, r)
-        ckpt.unlink(missing_ok=True)
-        print(f"{path.name}: {r['final']['mean']:.2f} ± {r['final']['stderr']:.2f} ({r['elapsed_s']:.0f} s)",
-              file=sys.stderr)
+        while seed_by_seed and todo.seeds > 1:  # every seed but the last, each merged as it finishes
+            _run_and_write(dataclasses.replace(todo, seeds=1), path, have)
+            have = seeds_to_add(cfg, path)
+            todo = dataclasses.replace(cfg, first_seed=cfg.first_seed + have, seeds=cfg.seeds - have)
+        _run_and_write(todo, path, have)
+
+
+def _run_and_write(todo: BaselineConfig, path: Path, have: int) -> None:
+    """Train `todo` (resuming its checkpoint if there is one) and write it to `path`, merged after
+    the `have` seeds that `path` already holds."""
+    from mbptt_mjx.baselines.sb3 import merge_results, run_baseline
+    from mbptt_mjx.checkpoint import atomic_write_json
+
+    t0 = time.time()
+    path.parent.mkdir(parents=True, exist_ok=True)
+    ckpt = checkpoint_path(todo, path)
+    if ckpt.exists():
+        print(f"resume {path.name} from {ckpt.relative_to(ROOT)}", file=sys.stderr)
+    r = run_baseline(todo, checkpoint=ckpt, resume=True)
+    r["elapsed_s"] = time.time() - t0  # this process's share, when resumed
+    if have:
+        r = merge_results([json.loads(path.read_text()), r])
+        r["elapsed_s"] = sum(p["elapsed_s"] or 0.0 for p in r["merged_from"])
+    atomic_write_json(path, r)
+    ckpt.unlink(missing_ok=True)
+    print(f"{path.name}: {r['final']['mean']:.2f} ± {r['final']['stderr']:.2f} ({r['elapsed_s']:.0f} s)",
+          file=sys.stderr)
 
 
 def bptt_config(task: str):
@@ -277,7 +292,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--plots-only", action="store_true", help="redraw the organism plots from the files")
     p.add_argument("--long", action="store_true",
                    help="also the long-budget runs (LONG_RUNS: 1M steps x 3 seeds, hours on this CPU), into "
-                        "assets/baselines/long/")
+                        "assets/baselines/long/, one seed at a time, each merged into its file as it finishes")
     p.add_argument("--lr-sweep", action="store_true",
                    help="also the learning-rate sweep (LR_RUNS: POE with MGU at rates "
                         f"{', '.join(f'{r:g}' for r in LR_RATES)}, 90,000 steps x seed 0, about 40 min on one core "
@@ -294,7 +309,7 @@ def main(argv: list[str] | None = None) -> int:
         run_baselines(args.only, args.dry_run, algos=args.algos)
         if args.long:
             LONG.mkdir(exist_ok=True)
-            run_baselines(args.only, args.dry_run, LONG_RUNS, LONG, algos=args.algos)
+            run_baselines(args.only, args.dry_run, LONG_RUNS, LONG, algos=args.algos, seed_by_seed=True)
         if args.lr_sweep:
             for lr in LR_RATES:
                 run_baselines(args.only, args.dry_run, [c for c in LR_RUNS if c.lr == lr], lr_folder(lr),

@@ -351,3 +351,51 @@ def test_the_baselines_script_gives_every_agent_of_an_env_one_budget_and_filters
     assert not script.bptt_is_stale(now, "poe")
     assert script.bptt_is_stale({**now, "batch_size": tc.batch_size + 100}, "poe")
     assert script.bptt_is_stale({k: v for k, v in now.items() if k != "optimizer"}, "poe")  # Adam's, then
+
+
+def test_the_baselines_script_trains_the_long_budgets_seed_by_seed(tmp_path, monkeypatch):
+    """With seed_by_seed (the long budgets), each seed is trained alone and merged into the result file
+    as it finishes, so a stopped session keeps every finished seed; a file that already holds seeds is
+    continued from the next one, and the merged file has every seed's score in order."""
+    import dataclasses
+
+    from mbptt_mjx.baselines import sb3
+
+    script = load_script("reproduce_baselines")
+    calls = []
+
+    def fake_run(cfg, checkpoint=None, resume=False):  # a result of `cfg`'s seeds, scored 10 + seed
+        calls.append((cfg.first_seed, cfg.seeds, resume, checkpoint))
+        seeds = range(cfg.first_seed, cfg.first_seed + cfg.seeds)
+        return {"config": dataclasses.asdict(cfg), "machine": "test", "versions": {},
+                "final": {"mean": 0.0, "stderr": 0.0, "per_seed": [10.0 + s for s in seeds],
+                          "details": [{} for _ in seeds], "seeds": list(seeds)},
+                "curve": {"env_steps": [1, 2], "mean": [0.0, 0.0], "per_seed": [[s, s] for s in seeds],
+                          "wall_s": [[0.0, 1.0] for _ in seeds]},
+                "train_time_s": [1.0 for _ in seeds]}
+
+    monkeypatch.setattr(sb3, "run_baseline", fake_run)
+    monkeypatch.setattr(script, "CHECKPOINTS", tmp_path / "runs")
+    monkeypatch.setattr(script, "OUT", tmp_path)
+    cfg = dataclasses.replace(script.LONG_RUNS[0], seeds=3)
+    script.run_baselines(None, False, [cfg], tmp_path / "long", seed_by_seed=True)
+    assert [(c[0], c[1], c[2]) for c in calls] == [(0, 1, True), (1, 1, True), (2, 1, True)]
+    assert len({c[3] for c in calls}) == 3  # a checkpoint file per seed
+    r = json.loads(script.result_path(cfg, tmp_path / "long").read_text())
+    assert r["config"]["seeds"] == 3 and r["final"]["per_seed"] == [10.0, 11.0, 12.0]
+    assert [p["first_seed"] for p in r["merged_from"]] == [0, 1, 2]
+    assert script.is_done(cfg, script.result_path(cfg, tmp_path / "long"))
+    # a file with seeds 0-1 (a session stopped after them): only seed 2 is trained, then merged
+    two = sb3.merge_results([fake_run(dataclasses.replace(cfg, seeds=1)),
+                             fake_run(dataclasses.replace(cfg, first_seed=1, seeds=1))])
+    calls.clear()
+    path = script.result_path(cfg, tmp_path / "long")
+    path.write_text(json.dumps(two))
+    script.run_baselines(None, False, [cfg], tmp_path / "long", seed_by_seed=True)
+    assert [(c[0], c[1]) for c in calls] == [(2, 1)]
+    assert json.loads(path.read_text())["final"]["per_seed"] == [10.0, 11.0, 12.0]
+    # without it the missing seeds run as one range
+    path.write_text(json.dumps(fake_run(dataclasses.replace(cfg, seeds=1))))
+    calls.clear()
+    script.run_baselines(None, False, [cfg], tmp_path / "long")
+    assert [(c[0], c[1]) for c in calls] == [(1, 2)]
