@@ -395,6 +395,50 @@ def startup(body: str, precompile: bool, repeats: int = 3) -> dict:
             "best_s": min(times), "iterations": cfg.eval_every}
 
 
+_IMPORTS_PROBE = """
+import json, time
+t = [time.perf_counter()]
+import numpy
+t.append(time.perf_counter())
+import ml_dtypes
+t.append(time.perf_counter())
+import jax
+t.append(time.perf_counter())
+jax.devices()
+t.append(time.perf_counter())
+import mbptt_mjx.learn.fit, mbptt_mjx.experiments.organism
+t.append(time.perf_counter())
+print(json.dumps({"numpy": t[1] - t[0], "ml_dtypes": t[2] - t[1], "jax": t[3] - t[2], "backend": t[4] - t[3],
+                  "mbptt_mjx": t[5] - t[4], "versions": {"numpy": numpy.__version__,
+                  "ml_dtypes": ml_dtypes.__version__, "jax": jax.__version__}}))
+"""
+
+
+def imports(repeats: int = 5) -> dict:
+    """Seconds a fresh Python process spends importing numpy, then ml_dtypes, then jax, starting JAX's
+    backend (`jax.devices()`) and importing the trainer (`mbptt_mjx.learn.fit`, the organism
+    experiment), each measured inside `repeats` fresh processes (best and median of each step),
+    with the versions imported: the start-up that every command and every time-to-target run pays
+    before it computes anything. (ml_dtypes 0.7.0 takes about half a second to import, 0.6.0 a few
+    milliseconds: the project's requirement keeps it below 0.7; docs/organism.md.)"""
+    import json
+    import statistics
+    import subprocess
+    import sys
+
+    runs = []
+    for _ in range(repeats):
+        t0 = time.perf_counter()
+        out = subprocess.run([sys.executable, "-c", _IMPORTS_PROBE], check=True, capture_output=True, text=True)
+        run = json.loads(out.stdout.strip().splitlines()[-1])
+        run["process"] = time.perf_counter() - t0
+        runs.append(run)
+    steps = ("numpy", "ml_dtypes", "jax", "backend", "mbptt_mjx", "process")
+    return {"device": device_name(), "versions": runs[0]["versions"], "repeats": repeats,
+            "best_s": {k: min(r[k] for r in runs) for k in steps},
+            "median_s": {k: statistics.median(r[k] for r in runs) for k in steps}}
+
+
 def maze_table(trials: int = 10, episodes: int = 100_000, processes: int | None = None) -> dict:
     """Run the full tabular table 3.2 (5 mazes x 3 methods) and time it; a JSON-able dict.
     `processes` defaults to the CPU count; trials run in parallel processes."""

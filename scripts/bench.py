@@ -18,6 +18,8 @@ Sections (``--only a,b``; default all that the machine allows):
   defaults, compile included; `mbptt_mjx.bench.time_to_target`);
 * ``startup``: the first chunk of a fresh run (compile included), with and
   without the ahead-of-time compile of `learn.fit` (`mbptt_mjx.bench.startup`);
+* ``imports``: a fresh process's imports of numpy, ml_dtypes and jax, JAX's backend start
+  and the trainer's imports, in ``--import-repeats`` processes (`mbptt_mjx.bench.imports`);
 * ``bicycle``: the bicycle's control steps/s (and, for the MJX bodies,
   `mjx.step` calls/s) forward and with gradients, on ``--bicycle-bodies``
   (analytic, mjx-randlov, mjx-benchmark) at ``--bicycle-batches`` rides of
@@ -55,7 +57,8 @@ import time
 
 from mbptt_mjx.commands.options import list_type, positive_int, seed
 
-SECTIONS = ("organism", "mgu_backward", "breakdown", "time_to_target", "startup", "bicycle", "maze", "render")
+SECTIONS = ("organism", "mgu_backward", "breakdown", "time_to_target", "startup", "imports", "bicycle", "maze",
+            "render")
 
 
 def parse_overrides(text: str | None) -> dict:
@@ -140,6 +143,7 @@ def main(argv: list[str] | None = None) -> int:
                         "the GPU's memory: XLA_PYTHON_CLIENT_PREALLOCATE=false unless set); a later run of "
                         "the same rows loads the programs and times them alone")
     p.add_argument("--breakdown-iterations", type=int, default=1500, help="breakdown: iterations of the run")
+    p.add_argument("--import-repeats", type=int, default=5, help="imports: fresh processes timed (default: 5)")
     p.add_argument("--maze-trials", type=int, default=10)
     p.add_argument("--maze-episodes", type=int, default=100_000)
     p.add_argument("--render-sizes", default="320x240,640x480", help="render: frame sizes WIDTHxHEIGHT")
@@ -222,6 +226,9 @@ def main(argv: list[str] | None = None) -> int:
         # alternated, so that a busy machine slows both alike
         result["startup"] = [bench.startup(b, pre, repeats=1) for _ in range(3)
                              for b in args.bodies.split(",") for pre in (True, False)]
+        checkpoint_partial()
+    if "imports" in only:
+        result["imports"] = bench.imports(args.import_repeats)
         checkpoint_partial()
     if "bicycle" in only:
         # batch-major, each row written as it is done: a killed run keeps the rows it finished

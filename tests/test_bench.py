@@ -209,3 +209,19 @@ def test_cpu_timings_name_the_widest_vector_extension_of_the_host():
     name = bench.device_name()  # this host: the CPU (CI has no GPU)
     isa = cpu_vector_isa()
     assert name.startswith("cpu (") and (isa is None or name.endswith(f", {isa})"))
+
+
+def test_the_imports_row_times_each_step_of_a_fresh_process_and_names_the_versions():
+    """bench.imports: every step timed inside a fresh process, the process's wall time covering them
+    all, and the versions those processes imported (this interpreter's)."""
+    import jax
+    import ml_dtypes
+    import numpy
+
+    row = bench.imports(repeats=2)
+    steps = ("numpy", "ml_dtypes", "jax", "backend", "mbptt_mjx")
+    assert row["repeats"] == 2 and row["versions"] == {"numpy": numpy.__version__, "ml_dtypes": ml_dtypes.__version__,
+                                                      "jax": jax.__version__}
+    for k in (*steps, "process"):
+        assert 0 < row["best_s"][k] <= row["median_s"][k]
+    assert sum(row["best_s"][k] for k in steps) < row["median_s"]["process"]
