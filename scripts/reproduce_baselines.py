@@ -125,8 +125,7 @@ def run_baselines(only: str | None, dry: bool, runs: list[BaselineConfig] = RUNS
         if is_done(cfg, path):
             print(f"skip {path.name} (done)", file=sys.stderr)
             continue
-        have = seeds_to_add(cfg, path)  # a result with fewer seeds: train the missing ones only
-        todo = dataclasses.replace(cfg, first_seed=cfg.first_seed + have, seeds=cfg.seeds - have)
+        have, todo = _missing(cfg, path)
         if dry:
             print(f"would run {cfg.label()} ({cfg.timesteps:,} steps x {cfg.seeds} seeds"
                   + ("" if cfg.lr is None else f", lr {cfg.lr:g}")
@@ -136,9 +135,15 @@ def run_baselines(only: str | None, dry: bool, runs: list[BaselineConfig] = RUNS
             continue
         while seed_by_seed and todo.seeds > 1:  # every seed but the last, each merged as it finishes
             _run_and_write(dataclasses.replace(todo, seeds=1), path, have)
-            have = seeds_to_add(cfg, path)
-            todo = dataclasses.replace(cfg, first_seed=cfg.first_seed + have, seeds=cfg.seeds - have)
+            have, todo = _missing(cfg, path)
         _run_and_write(todo, path, have)
+
+
+def _missing(cfg: BaselineConfig, path: Path) -> tuple[int, BaselineConfig]:
+    """(the seeds of `cfg`'s run that `path` already holds, the run of the missing ones): a result
+    with fewer seeds has only the missing ones trained, then merged."""
+    have = seeds_to_add(cfg, path)
+    return have, dataclasses.replace(cfg, first_seed=cfg.first_seed + have, seeds=cfg.seeds - have)
 
 
 def _run_and_write(todo: BaselineConfig, path: Path, have: int) -> None:

@@ -1,5 +1,8 @@
 """One bench row of the MJX bicycle with a rollout variant: V0 baseline, cse (prevent_cse=False),
-dots (dots_saveable policy + prevent_cse=False), unroll2 (+cse), plain (no remat)."""
+dots (dots_saveable policy + prevent_cse=False), nothing (nothing_saveable), unroll2 (+cse), plain
+(no remat); since call 6 of ../bicycle_mjx_gpu_ratio/ (which ran them as variant37.py, the same code):
+sub (remat per mjx.step substep instead of per control step, the step's other work stored) and mbN
+(V0, the gradient summed over parts of N rides)."""
 import functools, json, sys, time, types
 import jax
 import mbptt_mjx.learn.rollout as R
@@ -16,12 +19,21 @@ if variant == "dots":
     kw = dict(prevent_cse=False, policy=jax.checkpoint_policies.dots_saveable)
 if variant == "nothing":
     kw = dict(prevent_cse=False, policy=jax.checkpoint_policies.nothing_saveable)
+if variant not in ("V0", "cse", "dots", "nothing", "unroll2", "plain", "sub") and not (variant.startswith("mb") and variant[2:].isdigit()):
+    raise SystemExit(f"unknown variant {variant}")
+micro = int(variant[2:]) if variant.startswith("mb") else None
+if variant == "sub":
+    from mbptt_mjx.bodies.bicycle_mjx import MJXBicycleBody
+    orig = MJXBicycleBody.physics_step
+    def physics_step(self, s, torque, lean):
+        return jax.checkpoint(lambda s, t, l: orig(self, s, t, l), prevent_cse=False)(s, torque, lean)
+    MJXBicycleBody.physics_step = physics_step
 if kw:
     shim = types.ModuleType("jaxshim"); shim.__dict__.update(jax.__dict__)
     shim.checkpoint = functools.partial(jax.checkpoint, **kw)
     R.jax = shim
 t0 = time.perf_counter()
-row = bench.throughput("bicycle", body, batch, steps=steps, remat=variant != "plain",
+row = bench.throughput("bicycle", body, batch, steps=steps, remat=variant not in ("plain", "sub"), microbatch=micro,
                        unroll=2 if variant == "unroll2" else 1, compile_only=compile_only)
 row["variant"] = variant; row["wall_s"] = time.perf_counter() - t0
 try:
