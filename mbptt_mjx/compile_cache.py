@@ -55,3 +55,11 @@ def enable(path: str | os.PathLike | None) -> Path | None:
     jax.config.update("jax_persistent_cache_min_compile_time_secs", 0.0)
     jax.config.update("jax_persistent_cache_min_entry_size_bytes", 0)
     return folder
+
+
+def entries(folder: str | os.PathLike | None) -> int:
+    """How many programs `folder` holds (0 for None or a folder not made yet): a run records it
+    at its start, so that its file says whether it started cold or warm."""
+    if folder is None or not Path(folder).is_dir():
+        return 0
+    return sum(1 for p in Path(folder).iterdir() if p.is_file())

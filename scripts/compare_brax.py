@@ -62,6 +62,11 @@ def parse(argv: list[str] | None = None) -> argparse.Namespace:
     p.add_argument("--plot", metavar="RESULT_JSON",
                    help="train nothing: draw RESULT_JSON's curves into the .png beside it, and exit")
     p.add_argument("--no-progress", action="store_true", help="no progress lines on stderr")
+    p.add_argument("--compile-cache", metavar="DIR",
+                   help="keep every learner's compiled programs in JAX's persistent cache in DIR, and load them "
+                        "from there (default: off, so that each learner compiles from scratch; a second run "
+                        "with the same DIR times warm starts of all of them; the result records the folder "
+                        "and how many programs it held at the start)")
     add_field_options(p.add_argument_group("settings (mbptt_mjx.baselines.config.BraxCompareConfig)"),
                       BraxCompareConfig, FIELDS)
     return p.parse_args(argv)
@@ -137,13 +142,25 @@ def main(argv: list[str] | None = None) -> int:
         print("compare_brax.py: error: Brax is not installed; see docs/baselines.md (the extra `brax`)",
               file=sys.stderr)
         return 2
+    from mbptt_mjx import compile_cache
     from mbptt_mjx.baselines.brax_compare import run_compare
     from mbptt_mjx.checkpoint import atomic_write_json
+
+    cache = None
+    if args.compile_cache:
+        try:
+            folder = compile_cache.enable(args.compile_cache)
+        except OSError as e:
+            print(f"compare_brax.py: error: cannot use {args.compile_cache!r} as the compilation cache ({e})",
+                  file=sys.stderr)
+            return 2
+        cache = {"dir": str(folder), "entries_at_start": compile_cache.entries(folder)}
 
     command = " ".join(["python", "scripts/compare_brax.py", *(sys.argv[1:] if argv is None else argv)])
 
     def save(result: dict) -> None:
         result["command"] = command
+        result["compile_cache"] = cache
         if args.out:
             atomic_write_json(args.out, result)
             plot(result, Path(args.out).with_suffix(".png"))

@@ -29,7 +29,9 @@ def _load(rel: str):
 
 def machine(device: str | dict | None) -> str:
     """A short machine name from a result's device string or metrics.json's machine record."""
+    recorded_isa = cores = None
     if isinstance(device, dict):
+        recorded_isa, cores = device.get("vector_isa"), device.get("cpu_count")
         device = device.get("device", "")
     d = (device or "").lower()
     if "h100" in d:
@@ -37,10 +39,10 @@ def machine(device: str | dict | None) -> str:
     if "h200" in d:
         return "H200"
     if d.startswith("cpu"):
-        name = "2-core CPU" if "2 cores" in d or d == "cpu" else device
+        name = "2-core CPU" if "2 cores" in d or d == "cpu" or cores == 2 else device
         # the widest vector extension, where the result records it (host.cpu_vector_isa): the same
         # 2-core machine came as an AVX-512 host and later an AVX2 one, and their timings differ
-        isa = next((label for key, label in (("avx512", "AVX-512"), ("avx2", "AVX2")) if key in d), None)
+        isa = next((label for key, label in (("avx512", "AVX-512"), ("avx2", "AVX2")) if key in (recorded_isa or d)), None)
         return f"{name} ({isa})" if isa and name == "2-core CPU" else name
     return device or "—"
 
@@ -439,8 +441,8 @@ def brax_compare_table() -> str:
     runs = [(p, json.loads(p.read_text())) for p in files]
     targets = sorted({t for _, r in runs for t in r["targets"]})
     bodies = sorted({"MJX" if r["body"] == "mjx" else r["body"] for _, r in runs})
-    lines = ["| learner | machine (load) | " + " | ".join(f"to {t:g}: time, env steps" for t in targets)
-             + " | best (env steps) | stopped | file |", "|---|---|" + "---|" * len(targets) + "---|---|---|"]
+    lines = ["| learner | machine (load) | seed | " + " | ".join(f"to {t:g}: time, env steps" for t in targets)
+             + " | best (env steps) | stopped | file |", "|---|---|---|" + "---|" * len(targets) + "---|---|---|"]
     for p, r in runs:
         for name, x in r["learners"].items():
             cells = []
@@ -449,18 +451,17 @@ def brax_compare_table() -> str:
                 cells.append("not reached" if hit is None else f"{hit['train_s']:.1f} s, {hit['env_steps'] / 1e6:.1f}M")
             best = x["best"]
             load = f"{x['loadavg_start'][0]:.1f}-{x['loadavg_end'][0]:.1f}"
-            m = r["machine"]
-            where = f"{m['cpu_count']}-core CPU" if m["device"].startswith("cpu") else machine(m["device"])
+            where = machine(r["machine"])
             opt = (x.get("settings") or {}).get("optimizer") if name == "bptt" else None
             label = BRAX_LEARNERS[name] + (f", {opt}" if opt else "")
-            if "_warm" in p.stem:
+            if "_warm" in p.stem or (r.get("compile_cache") or {}).get("entries_at_start", 0) > 0:
                 label += ", warm compile cache"
-            lines.append(f"| {label} | {where} ({load}) | " + " | ".join(cells)
+            lines.append(f"| {label} | {where} ({load}) | {r['config']['seed']} | " + " | ".join(cells)
                          + f" | {best['value']:.2f} ({best['env_steps'] / 1e6:.1f}M) | {x['stopped']} | "
                          f"`baselines/{p.name}` |")
     lines += ["", "Time from each learner's start (building its env and every compile included, its validations "
                   "excluded) to its first validation at or above the target, on the fixed 10,000-episode "
-                  f"validation set (seed 20231); one seed each; POE with MGU memory on the {'/'.join(bodies)} body; load: the "
+                  f"validation set (seed 20231); POE with MGU memory on the {'/'.join(bodies)} body; load: the "
                   "machine's 1-minute load average at the learner's start and end (the machine is shared). "
                   "docs/baselines.md has the settings and what was tried."]
     return "\n".join(lines)

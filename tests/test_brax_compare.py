@@ -91,6 +91,16 @@ def test_the_script_exits_2_on_bad_settings_and_without_brax(monkeypatch, capsys
     assert "Brax is not installed; see docs/baselines.md" in capsys.readouterr().err
 
 
+def test_the_script_exits_2_naming_a_compilation_cache_it_cannot_use(monkeypatch, tmp_path, capsys):
+    """--compile-cache is checked before any learner trains (a file where the folder should be)."""
+    import types
+
+    monkeypatch.setitem(sys.modules, "brax", types.ModuleType("brax"))  # past the check for Brax
+    (tmp_path / "f").write_text("not a folder")
+    assert _script().main(["--compile-cache", str(tmp_path / "f"), "--budget-s", "1"]) == 2
+    assert re.search(r"cannot use '.*f' as the compilation cache", capsys.readouterr().err)
+
+
 def test_the_plot_leaves_out_the_points_a_log_axis_cannot_show():
     """Brax's curves start with the untrained actor at 0 environment steps: on the log axis
     matplotlib clipped it to a tiny x and drew a false plateau up to the first real point."""

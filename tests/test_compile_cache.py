@@ -38,6 +38,8 @@ def test_enable_keeps_even_a_tiny_program_and_off_keeps_none(tmp_path):
         jax.jit(lambda x: jnp.sin(x) * 3.25 + 0.5)(jnp.arange(7.0)).block_until_ready()
         kept = list((tmp_path / "c").iterdir())
         assert kept, "a program that compiles in milliseconds is kept too"
+        assert compile_cache.entries(tmp_path / "c") == len(kept)
+        assert compile_cache.entries(tmp_path / "not made") == compile_cache.entries(None) == 0
     finally:
         assert compile_cache.enable(None) is None
     jax.jit(lambda x: jnp.cos(x) * 1.75 - 0.5)(jnp.arange(5.0)).block_until_ready()

@@ -60,3 +60,7 @@ def test_machine_names_say_which_vector_extension_a_cpu_result_ran_with():
     assert tables.machine("cpu (2 cores, x86_64, avx512)") == "2-core CPU (AVX-512)"
     assert tables.machine("cpu (2 cores, x86_64)") == "2-core CPU"
     assert tables.machine({"device": "gpu (NVIDIA H100 80GB HBM3)"}) == "H100"
+    # a machine record (compare_brax.py's files) names its extension and cores in fields of their own
+    assert tables.machine({"device": "cpu (2 cores, AMD EPYC)", "vector_isa": "avx512"}) == "2-core CPU (AVX-512)"
+    assert tables.machine({"device": "cpu (cpu)", "cpu_count": 2}) == "2-core CPU"
+    assert tables.machine({"device": "cpu (cpu)", "cpu_count": 2, "vector_isa": "avx2"}) == "2-core CPU (AVX2)"
