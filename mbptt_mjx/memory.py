@@ -202,6 +202,10 @@ class MemoryEnv:
     def reset_uniform(self, u: jax.Array) -> State:
         return self._with_h(self.env.reset_uniform(u), self.cell.init(self.m))
 
+    def reset_to(self, *start: Any, **options: Any) -> State:
+        """The inner env's `reset_to` (a given start: the bicycle's (bike, goal)) with a fresh memory."""
+        return self._with_h(self.env.reset_to(*start, **options), self.cell.init(self.m))
+
     def initial_action_bias(self) -> jax.Array:
         """Initial output bias the actor should add: zero for the inner action,
         the cell's retain bias (see `retain_bias`) for the memory outputs."""

@@ -75,7 +75,7 @@ def organism_table(rel: str) -> str:
 # organism_h100_levers/ (2026-12-22, the same code on one H100) bench_gpu_h100.json's
 # bicycle_mjx_gpu_ratio/ (2026-12-24, the committed rollout, one H100 and one H200; its h200.json after
 # bicycle_mjx_cse/h200.json, so that the earlier 1,000-ride run stays the one shown; README.md there has every run)
-THROUGHPUT_FILES = ["bench/bicycle_mjx_gpu_ratio/h100.json", "bench/bicycle_mjx_cse/h200.json",
+THROUGHPUT_FILES = ["bench/bicycle_mjx_gpu_ratio/h100_factorisations.json", "bench/bicycle_mjx_gpu_ratio/h100.json", "bench/bicycle_mjx_cse/h200.json",
                     "bench/bicycle_mjx_gpu_ratio/h200.json", "bench/bicycle_mjx_cse/h200_barriers.json",
                     "bench/bicycle_mjx_unrolled/h100_1000.json", "bench/bicycle_mjx_unrolled/h100_10000.json",
                     "bench/bicycle_mjx_unrolled/h100_before_1000.json", "bench/bicycle_mjx_unrolled/cpu_after.json",
@@ -102,13 +102,21 @@ BARRIER_BICYCLE_FILES = {"bench/bicycle_mjx_cse/h200_barriers.json", "bench/bicy
                          "bench/bicycle_mjx_unrolled/h100_10000.json"}
 
 
+# the MJX bicycle's remat rows timed with today's rollout, which keeps the factorisations for the backward pass
+# (rollout.keep_factorisations; docs/bicycle_mjx.md, "Keeping the factorisations"); every other file's remat
+# rows recomputed them
+KEPT_FACTORISATION_FILES = {"bench/bicycle_mjx_gpu_ratio/h100_factorisations.json"}
+
+
 def code_label(rel: str, row: dict) -> str:
     """Which earlier code of the MJX bicycle's gradient a row of file `rel` timed ("" for today's)."""
     if not row["body"].startswith("mjx-"):
         return ""
     if rel in LOOPED_BICYCLE_FILES:
         return "loops (before 2026-12-24)"
-    return "CSE barriers (76570cb)" if rel in BARRIER_BICYCLE_FILES and row.get("remat") else ""
+    if not row.get("remat") or rel in KEPT_FACTORISATION_FILES:
+        return ""
+    return "CSE barriers (76570cb)" if rel in BARRIER_BICYCLE_FILES else "factorisations recomputed (601e731)"
 
 
 def throughput_table() -> str:
@@ -139,12 +147,15 @@ def throughput_table() -> str:
                          f"{r['grad_over_forward']:.2f} | {'' if phys is None else f'{phys:.2e}'} | `{rel}` |")
     lines += ["", "gradient: \"stored\" keeps every control step's intermediate values for the backward pass; "
                   "\"remat\" (`--bicycle-remat`, `--organism-remat`) recomputes each control step in the backward "
-                  "pass instead, so that large MJX batches fit; \"unroll K\" (`--organism-unroll`, the trainer's "
+                  "pass instead (all of it but its factorisations and triangular solves, which are kept), so that large MJX "
+                  "batches fit; \"unroll K\" (`--organism-unroll`, the trainer's "
                   "`--unroll`) runs K control steps per iteration of the rollout's loop; \"loops (before 2026-12-24)\": the "
                   "MJX bicycle as it was before its substeps were unrolled and its line search cut to one step "
                   "(docs/bicycle_mjx.md, \"The gradient at 4x a forward step\"); \"CSE barriers (76570cb)\": the "
                   "rollout's recomputed steps still fenced by JAX's CSE barriers, as before 2026-12-24 "
-                  "(docs/bicycle_mjx.md, \"Without the CSE barriers\")."]
+                  "(docs/bicycle_mjx.md, \"Without the CSE barriers\"); \"factorisations recomputed (601e731)\": the "
+                  "remat rollout as it was before it kept the Cholesky factorisations and triangular solves for the "
+                  "backward pass (docs/bicycle_mjx.md, \"Keeping the factorisations\")."]
     return "\n".join(lines)
 
 
@@ -403,6 +414,35 @@ def baselines_long_table() -> str:
     return "\n".join(lines)
 
 
+def baselines_maze_long_table() -> str:
+    """The maze's long budgets (scripts/reproduce_baselines.py --long, assets/baselines/long/maze-*.json) beside
+    the same agent's 30,000-step run: every seed's tour, their mean and the worst seed, and where the mean curve
+    was at its best."""
+    sys.path.insert(0, str(ROOT))
+    from mbptt_mjx.maze import MAZES, optimal_tour
+
+    short = {(r["config"]["maze"], r["config"]["memory"], r["config"]["algo"]): r for r in _baselines("maze")}
+    lines = ["| maze | agent | optimal tour | env steps x seeds | training time per seed | tour: mean ± s.e. over "
+             "seeds | every seed | the mean curve's best (at env steps) | at 30,000 steps x 3 seeds |",
+             "|---|---|---|---|---|---|---|---|---|"]
+    for path in sorted((ASSETS / "baselines" / "long").glob("maze-*.json"),
+                       key=lambda p: (list(MAZES).index(json.loads(p.read_text())["config"]["maze"]), p.name)):
+        r = json.loads(path.read_text())
+        cfg, f, c = r["config"], r["final"], r["curve"]
+        best = min(range(len(c["mean"])), key=lambda i: c["mean"][i])
+        before = short.get((cfg["maze"], cfg["memory"], cfg["algo"]))
+        score = f"{f['mean']:.1f} ± {f['stderr']:.1f}" if cfg["seeds"] > 1 else f"{f['mean']:.1f} (one seed)"
+        lines.append(f"| {cfg['maze'].replace('_', ' ')} | {cfg['algo'].upper()} | {optimal_tour(MAZES[cfg['maze']])} | "
+                     f"{cfg['timesteps']:,} x {cfg['seeds']} | {minutes_range(r['train_time_s'])} min | {score} | "
+                     f"{', '.join(f'{v:g}' for v in f['per_seed'])} | {c['mean'][best]:.1f} ({c['env_steps'][best]:,}) | "
+                     + (f"{before['final']['mean']:.1f} ± {before['final']['stderr']:.1f} |" if before else "— |"))
+    lines += ["", "The memory observed (C[y,x,:]); accumulated steps to reach every exit with the frozen deterministic "
+                  "policy (500 per exit not reached, lower is better). Ten times the main table's budget on the three "
+                  "mazes where an agent with the memory had not reached the optimal tour. One torch thread on one "
+                  "core of the shared 2-core CPU (`assets/baselines/long/`, docs/baselines.md)."]
+    return "\n".join(lines)
+
+
 def baselines_lr_table() -> str:
     """The learning-rate sweep (scripts/reproduce_baselines.py --lr-sweep, assets/baselines/lr/lr_<rate>/):
     each agent's seed 0 on POE at each rate, beside seed 0 of its main run (the thesis's 1e-3)."""
@@ -481,6 +521,7 @@ TABLES = {
     "baselines_maze": baselines_maze_table,
     "baselines_organism": baselines_organism_table,
     "baselines_long": baselines_long_table,
+    "baselines_maze_long": baselines_maze_long_table,
     "baselines_lr": baselines_lr_table,
     "baselines_brax": brax_compare_table,
 }

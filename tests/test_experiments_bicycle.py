@@ -292,3 +292,36 @@ def test_the_open_loop_oracle_rides_the_controller_at_zero_and_climbs_each_ride(
     with pytest.raises(SystemExit) as e:
         script.main([str(GOAL90), "--corrections", str(tmp_path / "u.npy")])
     assert e.value.code == 2 and "--corrections is only used by --distill" in capsys.readouterr().err
+
+
+def test_a_memory_cell_wraps_any_bicycle_body_and_round_trips():
+    """`BicycleConfig(memory=...)` puts the cell inside the env step on any body (the task's observation
+    plus the memory's m values, the actions plus the cell's k x m inputs), the task's extras still
+    reachable through the wrapper; the default is the thesis's memoryless bicycle, exactly the plain
+    BicycleEnv; the config round-trips through a checkpoint's JSON (an older one without the fields
+    reads as memoryless), and a bad cell or node count is refused by name."""
+    import jax
+    import pytest
+
+    from mbptt_mjx.memory import MemoryEnv
+    from mbptt_mjx.tasks.bicycle import BicycleEnv
+
+    plain = make_env(BicycleConfig())
+    assert isinstance(plain, BicycleEnv)
+    for memory, k in (("mgu", 2), ("lstm", 4)):
+        cfg = BicycleConfig(memory=memory, memory_nodes=3)
+        env = make_env(cfg)
+        assert isinstance(env, MemoryEnv) and env.body.name == "analytic" and env.cfg == plain.cfg
+        assert (env.obs_size, env.action_size) == (plain.obs_size + 3, plain.action_size + k * 3)
+        bike, goal = env.sample_start(jax.random.key(0))
+        s = env.reset_to(bike, goal)
+        assert s.obs.shape == (plain.obs_size + 3,)
+        np.testing.assert_array_equal(s.obs[:plain.obs_size], plain.reset_to(bike, goal).obs)
+        assert BicycleConfig.from_json(cfg.to_json()) == cfg
+    old = BicycleConfig().to_json()
+    del old["memory"], old["memory_nodes"]
+    assert BicycleConfig.from_json(old) == BicycleConfig() and BicycleConfig().memory == "none"
+    with pytest.raises(ValueError, match="unknown memory type 'lstn'.*none, identity, mgu"):
+        BicycleConfig(memory="lstn")
+    with pytest.raises(ValueError, match="memory-nodes must be >= 0, got -1"):
+        BicycleConfig(memory="mgu", memory_nodes=-1)

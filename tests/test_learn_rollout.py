@@ -249,6 +249,52 @@ def test_remat_gives_the_same_gradient_and_recomputes_each_step(mgu):
     assert "prevent_cse=False" in remat_jaxpr and "prevent_cse=True" not in remat_jaxpr
 
 
+class _Factorising:
+    """A three-dimensional toy env whose step factorises a state-dependent matrix and solves
+    with it, as an MJX step does with its mass matrix and constraint Hessian."""
+
+    obs_size, action_size = 3, 3
+
+    def reset(self, key):
+        from mbptt_mjx.env import State
+
+        x = jax.random.normal(key, (3,))
+        return State(body=x, task=(), obs=x, reward=jnp.zeros(()), done=jnp.zeros((), bool), t=jnp.zeros((), jnp.int32))
+
+    def step(self, s, action):
+        x = s.body
+        chol = jnp.linalg.cholesky(0.1 * jnp.outer(x, x) + 2.0 * jnp.eye(3))
+        y = jax.scipy.linalg.solve_triangular(chol, jnp.sin(x) + action, lower=True)
+        return replace(s, body=y, obs=y, reward=-jnp.sum(y * y), t=s.t + 1)
+
+
+def test_remat_keeps_the_factorisations_and_gives_the_same_gradient(capsys):
+    """The remat policy keeps what the factorisations and triangular solves return (their
+    batched kernels are among an MJX step's costliest on a GPU, their outputs small), so the
+    backward pass does not redo them: the policy saves exactly those of a step that has them,
+    the traced rollout's checkpoint carries it (catches the policy dropped), and the
+    gradient is the plain one in float64."""
+    from jax.ad_checkpoint import print_saved_residuals
+
+    from mbptt_mjx.learn.rollout import keep_factorisations
+
+    env = _Factorising()
+    s0 = env.reset(jax.random.key(3))
+    print_saved_residuals(jax.checkpoint(env.step, policy=keep_factorisations), s0, jnp.ones(3))
+    saved = [line for line in capsys.readouterr().out.splitlines() if "output of" in line]
+    assert len(saved) == 2 and "cholesky" in saved[0] and "solve_triangular" in saved[1], saved
+    policy = lambda p, o: jnp.tanh(p["w"] @ o)  # noqa: E731
+    params = {"w": jnp.arange(9.0).reshape(3, 3) / 9.0}
+
+    def ret(p, remat):
+        return rollout(env, policy, p, s0, 5, remat=remat)[1].reward.sum()
+
+    plain = jax.grad(ret)(params, False)["w"]
+    assert np.abs(plain).max() > 1e-3
+    np.testing.assert_allclose(jax.grad(ret)(params, True)["w"], plain, rtol=1e-12, atol=1e-14)
+    assert "policy=<function keep_factorisations" in str(jax.make_jaxpr(jax.grad(ret), static_argnums=1)(params, True))
+
+
 def test_the_train_configs_remat_reaches_the_training_rollout(mgu):
     """TrainConfig(remat=True) must put jax.checkpoint into the update (and only then)."""
     from mbptt_mjx.learn.config import TrainConfig

@@ -117,6 +117,7 @@ def add_speed_option(p: argparse.ArgumentParser) -> None:
 
 
 def add_task_options(p: argparse.ArgumentParser) -> None:
+    from mbptt_mjx.experiments.bicycle import BicycleConfig
     from mbptt_mjx.tasks.bicycle import BicycleTaskConfig
 
     task = BicycleTaskConfig()
@@ -133,6 +134,7 @@ def add_task_options(p: argparse.ArgumentParser) -> None:
                    help="MJX bodies: the tyre contacts' time constant in s (default: the stiffest, 0.01 s; 0.02, "
                         "MuJoCo's default, keeps the gradient of long rides bounded: docs/bicycle_mjx.md)")
     add_speed_option(g)
+    common.add_field_options(g, BicycleConfig, ("memory", "memory_nodes"), types={"memory_nodes": common.nonneg_int})
 
 
 def experiment_config(args: argparse.Namespace):
@@ -146,7 +148,8 @@ def experiment_config(args: argparse.Namespace):
             goal_angle=args.goal_angle, goal_radius=args.goal_radius, horizon=args.steps,
             lean_noise=args.lean_noise,
         )
-        return BicycleConfig(body=args.body, task=task, contact_timeconst=args.contact_timeconst, speed=args.speed)
+        return BicycleConfig(body=args.body, task=task, contact_timeconst=args.contact_timeconst, speed=args.speed,
+                             memory=args.memory, memory_nodes=args.memory_nodes)
     except ValueError as e:
         raise CLIError(str(e)) from None
 

@@ -19,6 +19,7 @@ import jax.numpy as jnp
 
 from mbptt_mjx.bodies import randlov as phys
 from mbptt_mjx.learn.rollout import rollout, survival
+from mbptt_mjx.memory import CELLS, with_memory
 from mbptt_mjx.policy import ActorConfig
 from mbptt_mjx.tasks.bicycle import BicycleEnv, BicycleTaskConfig
 
@@ -35,10 +36,16 @@ class BicycleConfig:
     actor: ActorConfig = THESIS_ACTOR
     contact_timeconst: float | None = None  # MJX bodies: the tyre contacts' time constant (s); None: the stiffest, 2 timesteps (10 ms)
     speed: float | None = None  # MJX bodies: the forward speed the drive holds (m/s); None: the parameter set's
+    memory: str = dataclasses.field(default="none", metadata={"choices": tuple(CELLS)})  # memory cell inside the env step (memory.with_memory), on any body; none: the thesis's memoryless bicycle
+    memory_nodes: int = 20  # m, memory nodes (with a memory cell)
 
     def __post_init__(self):
         if self.body not in BODIES:
             raise ValueError(f"unknown body {self.body!r}; choose one of {', '.join(BODIES)}")
+        if self.memory not in CELLS:
+            raise ValueError(f"unknown memory type {self.memory!r}; choose one of {', '.join(CELLS)}")
+        if self.memory_nodes < 0:
+            raise ValueError(f"memory-nodes must be >= 0, got {self.memory_nodes}")
         if self.contact_timeconst is not None and self.body == "analytic":
             raise ValueError(f"the analytic body has no tyre contacts: a contact time constant "
                              f"({self.contact_timeconst!r} s) needs an MJX body ({', '.join(BODIES[1:])})")
@@ -111,9 +118,12 @@ def check_rides(body: Any, rides: int, what: str) -> None:
                          f"docs/bicycle_mjx.md): use fewer, or a GPU")
 
 
-def make_env(cfg: BicycleConfig, params: phys.BicycleParams = phys.BicycleParams()) -> BicycleEnv:
+def make_env(cfg: BicycleConfig, params: phys.BicycleParams = phys.BicycleParams()) -> Any:
+    """The bicycle task on `cfg`'s body: a BicycleEnv or, with a memory cell, that env wrapped by
+    `with_memory` (which passes the task's extras through: body, cfg, params, sample_start, reset_to)."""
     body = make_body(cfg.body, cfg.task, params, cfg.contact_timeconst, cfg.speed)
-    return BicycleEnv(body, cfg.task, task_params(body, params))
+    env = BicycleEnv(body, cfg.task, task_params(body, params))
+    return env if cfg.memory == "none" else with_memory(env, cfg.memory, cfg.memory_nodes)
 
 
 def open_loop(body: Any, start: phys.BikeState, torque: Any, lean: Any, steps: int) -> phys.BikeState:

@@ -43,7 +43,7 @@ class TrainConfig:
     val_seed: int = 20231  # the same validation set for every run
     truncate: int | None = None  # truncated-BPTT window in steps (None: full BPTT)
     microbatch: int | None = None  # accumulate the gradient over microbatches of this many trajectories (one scan over them), so that a large batch's intermediates stay in cache (CPU) or fit memory (GPU); the same gradient up to float rounding (None: the whole batch at once)
-    remat: bool = False  # recompute each control step in the backward pass (jax.checkpoint): gradient memory of the States alone, not of every step's intermediates, for about one more forward pass
+    remat: bool = False  # recompute each control step in the backward pass (jax.checkpoint; its factorisations kept, rollout.keep_factorisations): gradient memory of the States (and an MJX step's factorisations) alone, not of every step's intermediates, for about one more forward pass
     unroll: int = 1  # control steps per iteration of the rollout's loop (jax.lax.scan's unroll): fewer loop iterations, which can run faster on a GPU, for a longer compile; the same numbers up to float rounding
     sampling: str = dataclasses.field(default="iid", metadata={"choices": SAMPLINGS})  # training starts: i.i.d. draws, or "qmc": a randomly shifted scrambled Sobol point set
     # Divergence guard: after each chunk every seed is scored on a fixed *monitor* set

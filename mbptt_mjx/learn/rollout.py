@@ -18,6 +18,15 @@ class Trajectory(NamedTuple):
     state: Any = None  # (T, ...) States after each step, when recorded
 
 
+def keep_factorisations(prim: Any, *_: Any, **__: Any) -> bool:
+    """`rollout`'s remat policy: the outputs of Cholesky factorisations and triangular solves (an
+    MJX body's mass matrix and constraint solver) are kept for the backward pass, everything else
+    is recomputed. They are small (a few nv x nv matrices per step) and their batched kernels are
+    among the costliest of an MJX step on a GPU; a body without them (the analytic ones) is not
+    affected."""
+    return prim.name in ("cholesky", "triangular_solve")
+
+
 def rollout(
     env: Env,
     policy: Policy,
@@ -35,8 +44,9 @@ def rollout(
     `truncate=W` cuts the gradient between windows of W steps (truncated BPTT;
     the forward pass is unchanged). `remat` recomputes each control step's
     internals in the backward pass (`jax.checkpoint`): the gradient then keeps
-    only the State between steps, not every step's intermediates (an MJX
-    body's are a thousand times larger), for about one more forward pass;
+    only the State between steps and the step's factorisations
+    (`keep_factorisations`), not every step's intermediates (an MJX body's
+    are a thousand times larger), for about one more forward pass;
     XLA is free to fuse the recomputation into the backward pass (no CSE
     barriers: the step runs inside a scan).
     `unroll=k` runs k control steps per iteration of the loop (`jax.lax.scan`'s
@@ -51,8 +61,9 @@ def rollout(
     if remat:
         # the step is always a scan's body, where JAX's CSE barriers are not needed (jax.checkpoint's
         # docs) and cost GPU time: without them the MJX bicycle's gradient runs 8% faster at 10,000
-        # rides on an H200 (docs/bicycle_mjx.md, "Without the CSE barriers")
-        step = jax.checkpoint(step, prevent_cse=False)
+        # rides on an H200 (docs/bicycle_mjx.md, "Without the CSE barriers"); the factorisations are
+        # kept, not recomputed (docs/bicycle_mjx.md, "Keeping the factorisations")
+        step = jax.checkpoint(step, prevent_cse=False, policy=keep_factorisations)
     if truncate is None or truncate >= horizon:
         return jax.lax.scan(step, state, None, length=horizon, unroll=unroll)
     if horizon % truncate:

@@ -1,9 +1,13 @@
-"""One bench row of the MJX bicycle with a rollout variant: V0 baseline, cse (prevent_cse=False),
-dots (dots_saveable policy + prevent_cse=False), nothing (nothing_saveable), unroll2 (+cse), plain
-(no remat); since call 6 of ../bicycle_mjx_gpu_ratio/ (which ran them as variant37.py, the same code):
-sub (remat per mjx.step substep instead of per control step, the step's other work stored) and mbN
-(V0, the gradient summed over parts of N rides)."""
-import functools, json, sys, time, types
+"""One bench row of the MJX bicycle with a rollout variant: V0 baseline (remat per control step, no policy:
+the committed rollout of calls 1-8), cse (prevent_cse=False), dots (dots_saveable policy + prevent_cse=False),
+nothing (nothing_saveable), unroll2 (+cse), plain (no remat); since call 6 of ../bicycle_mjx_gpu_ratio/ (which
+ran them as variant37.py, the same code): sub (remat per mjx.step substep instead of per control step, the
+step's other work stored) and mbN (V0, the gradient summed over parts of N rides); since call 8: chol (V0 with
+the remat policy that keeps the outputs of the step's Cholesky factorisations and triangular solves for the
+backward pass, `rollout.keep_factorisations`, the committed rollout since) and cholonly (keeping the
+factorisations only). Each variant sets the rollout's `jax.checkpoint` arguments itself, so that a row means
+the same whatever the committed rollout passes."""
+import json, sys, time, types
 import jax
 import mbptt_mjx.learn.rollout as R
 from mbptt_mjx import bench, compile_cache
@@ -12,14 +16,19 @@ compile_only = len(sys.argv) > 6 and sys.argv[6] == "compile"
 cache = sys.argv[7] if len(sys.argv) > 7 else None
 if cache:
     compile_cache.enable(cache)
+DROP = object()  # the variant passes no policy (jax.checkpoint's default: recompute everything)
 kw = {}
-if variant in ("cse", "unroll2"):
-    kw = dict(prevent_cse=False)
+if variant in ("V0", "cse", "unroll2") or variant.startswith("mb"):
+    kw = dict(prevent_cse=False, policy=DROP)
 if variant == "dots":
     kw = dict(prevent_cse=False, policy=jax.checkpoint_policies.dots_saveable)
 if variant == "nothing":
     kw = dict(prevent_cse=False, policy=jax.checkpoint_policies.nothing_saveable)
-if variant not in ("V0", "cse", "dots", "nothing", "unroll2", "plain", "sub") and not (variant.startswith("mb") and variant[2:].isdigit()):
+if variant == "chol":
+    kw = dict(prevent_cse=False, policy=R.keep_factorisations)
+if variant == "cholonly":
+    kw = dict(prevent_cse=False, policy=lambda prim, *_, **__: prim.name == "cholesky")
+if variant not in ("V0", "cse", "dots", "nothing", "unroll2", "plain", "sub", "chol", "cholonly") and not (variant.startswith("mb") and variant[2:].isdigit()):
     raise SystemExit(f"unknown variant {variant}")
 micro = int(variant[2:]) if variant.startswith("mb") else None
 if variant == "sub":
@@ -29,8 +38,11 @@ if variant == "sub":
         return jax.checkpoint(lambda s, t, l: orig(self, s, t, l), prevent_cse=False)(s, torque, lean)
     MJXBicycleBody.physics_step = physics_step
 if kw:
+    def checkpoint(fn, **given):
+        args = {k: v for k, v in {**given, **kw}.items() if v is not DROP}
+        return jax.checkpoint(fn, **args)
     shim = types.ModuleType("jaxshim"); shim.__dict__.update(jax.__dict__)
-    shim.checkpoint = functools.partial(jax.checkpoint, **kw)
+    shim.checkpoint = checkpoint
     R.jax = shim
 t0 = time.perf_counter()
 row = bench.throughput("bicycle", body, batch, steps=steps, remat=variant not in ("plain", "sub"), microbatch=micro,
