@@ -34,6 +34,18 @@ def test_weave_and_capsize_speeds_match_the_published_ones():
     assert whipple.max_real_part(capsize + 0.01) > 0
 
 
+@pytest.mark.parametrize("v", sorted(whipple.PUBLISHED_EIGENVALUES))
+def test_eigenvalues_match_the_papers_table_at_every_speed(v):
+    """The paper's table 2 at 0, 1, ..., 10 m/s (14 decimals): every eigenvalue to 1e-11, matched
+    as sets (sorted by real, then imaginary part), and the critical speeds to its 14 decimals."""
+    key = lambda z: (round(z.real, 9), z.imag)  # noqa: E731
+    got = sorted(whipple.eigenvalues(v), key=key)
+    want = sorted(whipple.PUBLISHED_EIGENVALUES[v], key=key)
+    np.testing.assert_allclose(np.array(got), np.array(want), rtol=0, atol=1e-11)
+    weave, capsize = whipple.critical_speeds()
+    assert abs(weave - whipple.TABLE_WEAVE_SPEED) < 1e-11 and abs(capsize - whipple.TABLE_CAPSIZE_SPEED) < 1e-11
+
+
 def _published_system(v):
     M, C1, K0, K2 = (np.array(PUBLISHED[k]) for k in ("M", "C1", "K0", "K2"))
     mats = whipple.WhippleMatrices(M=M, C1=C1, K0=K0, K2=K2, g=9.81)

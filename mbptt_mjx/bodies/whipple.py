@@ -73,6 +73,28 @@ BENCHMARK = WhippleParams()  # the paper's table 1
 # The paper's published speeds (section 4; 2007, Proc. R. Soc. A 463, p. 1965).
 PUBLISHED_WEAVE_SPEED = 4.292382
 PUBLISHED_CAPSIZE_SPEED = 6.024262
+# The same to the 14 decimals of the paper's table 2.
+TABLE_WEAVE_SPEED = 4.29238253634111
+TABLE_CAPSIZE_SPEED = 6.02426201538837
+
+# The paper's table 2: the benchmark's eigenvalues at 0 to 10 m/s, to its 14 decimals (as reprinted, digit for
+# digit alike, in the tests of three independent public implementations; docs/bicycle_mjx.md). At rest four real
+# ones (the two falling modes, each +-); from 1 m/s the weave pair (its real part, its imaginary part:
+# the conjugates are implied), capsize and castering.
+_WEAVE = {1: (3.52696170990070, 0.80774027519930), 2: (2.68234517512745, 1.68066296590675),
+          3: (1.70675605663975, 2.31582447384325), 4: (0.41325331521125, 3.07910818603206),
+          5: (-0.77534188219585, 4.46486771378823), 6: (-1.52644486584142, 5.87673060598709),
+          7: (-2.13875644258362, 7.19525913329805), 8: (-2.69348683581097, 8.46037971396931),
+          9: (-3.21675402252485, 9.69377351531791), 10: (-3.72016840437287, 10.90681139476287)}
+_CAPSIZE_CASTERING = {1: (-3.13423125066578, -7.11008014637442), 2: (-3.07158645641514, -8.67387984831735),
+                      3: (-2.63366137253667, -10.35101467245920), 4: (-1.42944427361326, -12.15861426576447),
+                      5: (-0.32286642900409, -14.07838969279822), 6: (-0.00406690076970, -16.08537123098026),
+                      7: (0.10268170574766, -18.15788466125262), 8: (0.14327879765713, -20.27940894394569),
+                      9: (0.15790184030917, -22.43788559040858), 10: (0.16105338653172, -24.62459635017404)}
+PUBLISHED_EIGENVALUES: dict[float, tuple[complex, ...]] = {
+    0.0: (5.53094371765393, 3.13164324790656, -3.13164324790656, -5.53094371765393),
+    **{float(v): (complex(*_WEAVE[v]), complex(_WEAVE[v][0], -_WEAVE[v][1]), *_CAPSIZE_CASTERING[v]) for v in _WEAVE},
+}
 
 
 @dataclass(frozen=True)
