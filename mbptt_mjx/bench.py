@@ -9,12 +9,16 @@ the best of a few repeats (:func:`best_seconds`), each ending in
 
     system, body, batch, steps, device,
     control_steps_per_s_forward, control_steps_per_s_grad, grad_over_forward, remat, microbatch,
-    unroll, substeps, physics_steps_per_s_forward, physics_steps_per_s_grad   (MJX bodies: mjx.step calls/s)
+    forward_microbatch, unroll, substeps, physics_steps_per_s_forward, physics_steps_per_s_grad
+    (MJX bodies: mjx.step calls/s)
 
 (`substeps` and the physics rates are None for an analytic body; `remat`: whether
 the gradient recomputed each control step; `microbatch`: the trajectories per part
 when the gradient was summed over parts of the batch, as TrainConfig.microbatch does,
-else None; `unroll`: control steps per iteration of the rollout's loop.)
+else None; `forward_microbatch`: the same for the forward pass, which runs the whole
+batch at once (None) except where the backend steps fewer rides of the body per
+compiled call than the batch holds (an MJX bicycle on the CPU: then both passes run
+in parts); `unroll`: control steps per iteration of the rollout's loop.)
 :func:`time_to_target` times one seed of organism training from nothing to a
 validation reward; :func:`startup` the first chunk with and without the
 ahead-of-time compile; :func:`maze_table` times the full tabular table 3.2.
@@ -90,7 +94,9 @@ def throughput(system: str, body: str, batch: int, *, steps: int | None = None, 
     """One benchmark row (see the module docstring) for `system`'s default experiment on `body`;
     `remat`: the gradient recomputes each control step (`rollout`'s `remat`); `microbatch`: the
     gradient is summed over parts of this many trajectories (`learn.train.sum_over_microbatches`,
-    the trainer's TrainConfig.microbatch); the forward pass is always the whole batch at once;
+    the trainer's TrainConfig.microbatch); the forward pass is the whole batch at once, except for a
+    body that takes fewer rides per compiled call on this backend (an MJX bicycle on the CPU:
+    `experiments.bicycle.max_rides`), whose rows run both passes over parts within that limit;
     `unroll`: control steps per iteration of the rollout's loop (TrainConfig.unroll), both passes.
 
     `compile_only`: compile the row's two programs and run neither (the row then has
@@ -108,10 +114,18 @@ def throughput(system: str, body: str, batch: int, *, steps: int | None = None, 
 
     check_microbatch(microbatch, batch)  # before building the env and compiling
     env, actor, horizon = _experiment(system, body, steps)
+    forward_parts = None
     if system == "bicycle":
-        from mbptt_mjx.experiments.bicycle import check_rides
+        from mbptt_mjx.experiments.bicycle import check_rides, max_rides
 
-        check_rides(_body_of(env), batch, f"a benchmark row of batch {batch}")
+        limit = max_rides(_body_of(env))
+        if limit is not None and batch > limit:
+            # this backend steps at most `limit` rides of the body per compiled call (an MJX bicycle on the
+            # CPU): both passes run over parts of the largest divisor of the batch within the limit, in one scan
+            forward_parts = max(d for d in range(1, limit + 1) if batch % d == 0)
+            microbatch = microbatch or forward_parts
+        check_rides(_body_of(env), microbatch or batch, f"a benchmark row of batch {batch}"
+                    + (f" in parts of {microbatch}" if microbatch else ""))
     k_params, k_states = jax.random.split(jax.random.key(seed))
     params = init_actor(k_params, actor, env.obs_size, env.action_size)
     states = jax.vmap(env.reset)(jax.random.split(k_states, batch))
@@ -123,7 +137,7 @@ def throughput(system: str, body: str, batch: int, *, steps: int | None = None, 
         _, traj = jax.vmap(lambda s0: rollout(env, policy, p, s0, horizon, remat=remat, unroll=unroll))(s)
         return jnp.sum(episode_return(traj)) / batch
 
-    forward = jax.jit(mean_return)
+    forward = jax.jit(lambda p, s: sum_over_microbatches(mean_return, p, s, forward_parts))
     grad = jax.jit(lambda p, s: sum_over_microbatches(jax.grad(mean_return), p, s, microbatch))
     if compile_only:  # the same arguments as the timed calls below, so that they find these programs
         seconds = {}
@@ -132,8 +146,8 @@ def throughput(system: str, body: str, batch: int, *, steps: int | None = None, 
             fn.lower(params, states).compile()
             seconds[name] = time.perf_counter() - t0
         return {"system": system, "body": body, "batch": batch, "steps": horizon,
-                "device": device or device_name(), "remat": remat, "microbatch": microbatch, "unroll": unroll,
-                "compiled_only": True, "compile_s_forward": seconds["forward"], "compile_s_grad": seconds["grad"]}
+                "device": device or device_name(), "remat": remat, "microbatch": microbatch,
+                "forward_microbatch": forward_parts, "unroll": unroll, "compiled_only": True, "compile_s_forward": seconds["forward"], "compile_s_grad": seconds["grad"]}
     jax.block_until_ready(forward(params, states))  # compile + warm up
     jax.block_until_ready(grad(params, states))
     t_fwd = best_seconds(lambda: forward(params, states), min_time, max_repeats)
@@ -147,6 +161,7 @@ def throughput(system: str, body: str, batch: int, *, steps: int | None = None, 
         "grad_over_forward": t_grad / t_fwd,
         "remat": remat,
         "microbatch": microbatch,
+        "forward_microbatch": forward_parts,
         "unroll": unroll,
         "substeps": substeps,
         "physics_steps_per_s_forward": None if substeps is None else n / t_fwd * substeps,

@@ -136,7 +136,9 @@ def throughput_table() -> str:
             seen.add(key)
             phys = r["physics_steps_per_s_grad"]
             grad = "remat" if r.get("remat") else "stored"
-            if r.get("microbatch"):
+            if r.get("forward_microbatch"):
+                grad += f", both passes in parts of {r['forward_microbatch']:,}"
+            elif r.get("microbatch"):
                 grad += f", parts of {r['microbatch']:,}"
             if r.get("unroll", 1) > 1:
                 grad += f", unroll {r['unroll']}"
@@ -148,7 +150,9 @@ def throughput_table() -> str:
     lines += ["", "gradient: \"stored\" keeps every control step's intermediate values for the backward pass; "
                   "\"remat\" (`--bicycle-remat`, `--organism-remat`) recomputes each control step in the backward "
                   "pass instead (all of it but its factorisations and triangular solves, which are kept), so that large MJX "
-                  "batches fit; \"unroll K\" (`--organism-unroll`, the trainer's "
+                  "batches fit; \"both passes in parts of N\": a CPU row of more MJX bicycle rides than one compiled call "
+                  "takes there (512: docs/bicycle_mjx.md, \"Known problems\"), forward and gradient summed over parts of N "
+                  "rides in one scan; \"unroll K\" (`--organism-unroll`, the trainer's "
                   "`--unroll`) runs K control steps per iteration of the rollout's loop; \"loops (before 2026-12-24)\": the "
                   "MJX bicycle as it was before its substeps were unrolled and its line search cut to one step "
                   "(docs/bicycle_mjx.md, \"The gradient at 4x a forward step\"); \"CSE barriers (76570cb)\": the "

@@ -58,6 +58,13 @@ LONG = OUT / "long"
 LONG_RUNS = [BaselineConfig(env="organism", algo=a, task=t, memory="none" if t == "fixed" else "mgu", seeds=3,
                             timesteps=1_000_000, eval_every=50_000)
              for t in ("poe", "fixed") for a in ("ppo", "a2c", "td3", "ddpg", "sac")]
+# and ten times the maze's budget where an agent with the memory had not reached the optimal tour at 30,000
+# steps (its curve not flat at the optimum): three mazes, every agent, the memory observed; about 8 min per
+# seed on one core here.
+MAZE_LONG_STEPS = 300_000
+LONG_RUNS += [BaselineConfig(env="maze", algo=a, maze=m, memory="table", timesteps=MAZE_LONG_STEPS, seeds=3,
+                             eval_every=25_000)
+              for m in ("long_corridor", "cross", "complex_looped") for a in ("ppo", "a2c", "dqn")]
 # A little learning-rate tuning (the thesis tuned its baselines' rates a little): POE with MGU, where every
 # agent ends below standing still at the thesis's 1e-3, at a third and three times that rate, seed 0 (the
 # first seed of the main runs, so that each row differs from it in the rate alone); `--lr-sweep` runs them
@@ -296,7 +303,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--dry-run", action="store_true", help="list what would run")
     p.add_argument("--plots-only", action="store_true", help="redraw the organism plots from the files")
     p.add_argument("--long", action="store_true",
-                   help="also the long-budget runs (LONG_RUNS: 1M steps x 3 seeds, hours on this CPU), into "
+                   help="also the long-budget runs (LONG_RUNS: the organism's at 1M steps x 3 seeds, the maze's at "
+                        f"{MAZE_LONG_STEPS:,} x 3 on three mazes; hours on this CPU), into "
                         "assets/baselines/long/, one seed at a time, each merged into its file as it finishes")
     p.add_argument("--lr-sweep", action="store_true",
                    help="also the learning-rate sweep (LR_RUNS: POE with MGU at rates "

@@ -7,7 +7,8 @@ from mbptt_mjx.bodies.point_mass_mjx import MJXPointMassBody
 from mbptt_mjx.host import cpu_model, cpu_vector_isa
 
 KEYS = {"system", "body", "batch", "steps", "device", "control_steps_per_s_forward", "control_steps_per_s_grad",
-        "grad_over_forward", "remat", "microbatch", "unroll", "substeps", "physics_steps_per_s_forward", "physics_steps_per_s_grad"}
+        "grad_over_forward", "remat", "microbatch", "forward_microbatch", "unroll", "substeps",
+        "physics_steps_per_s_forward", "physics_steps_per_s_grad"}
 
 
 @pytest.fixture(scope="module")
@@ -53,6 +54,24 @@ def test_bicycle_row_has_the_same_schema_and_consistent_ratio():
     assert abs(ratio - row["grad_over_forward"]) < 1e-9 * ratio
     with pytest.raises(ValueError, match="unknown system 'boat'"):
         bench.throughput("boat", "analytic", 2)
+
+
+def test_a_body_limited_per_call_runs_both_passes_in_parts(monkeypatch):
+    """Where the backend steps fewer rides of a body per compiled call than the row's batch (an MJX
+    bicycle on the CPU, `experiments.bicycle.max_rides`), the row runs both passes over parts of the
+    largest divisor of the batch within the limit (here 3 of 6, the limit 4) and says so; a part
+    given above the limit is refused by name; no limit, no parts."""
+    import mbptt_mjx.experiments.bicycle as B
+
+    monkeypatch.setattr(B, "max_rides", lambda body: 4)
+    row = bench.throughput("bicycle", "analytic", 6, steps=5, device="cpu", min_time=0.0, max_repeats=2)
+    assert set(row) == KEYS and row["forward_microbatch"] == 3 and row["microbatch"] == 3
+    assert row["control_steps_per_s_forward"] > 0 and row["control_steps_per_s_grad"] > 0
+    with pytest.raises(ValueError, match="batch 6 in parts of 6 steps 6 rides at once.*at most 4"):
+        bench.throughput("bicycle", "analytic", 6, steps=5, microbatch=6)
+    monkeypatch.setattr(B, "max_rides", lambda body: None)
+    whole = bench.throughput("bicycle", "analytic", 6, steps=5, device="cpu", min_time=0.0, max_repeats=2)
+    assert whole["forward_microbatch"] is None and whole["microbatch"] is None
 
 
 def test_rows_count_the_work_timed_and_the_gradient_costs_more(monkeypatch):
