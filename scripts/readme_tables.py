@@ -418,6 +418,10 @@ def baselines_long_table() -> str:
     return "\n".join(lines)
 
 
+# the mazes of scripts/reproduce_baselines.py's maze LONG_RUNS (every agent, the memory observed)
+MAZE_LONG_MAZES = ("long_corridor", "cross", "complex_looped")
+
+
 def baselines_maze_long_table() -> str:
     """The maze's long budgets (scripts/reproduce_baselines.py --long, assets/baselines/long/maze-*.json) beside
     the same agent's 30,000-step run: every seed's tour, their mean and the worst seed, and where the mean curve
@@ -440,9 +444,15 @@ def baselines_maze_long_table() -> str:
                      f"{cfg['timesteps']:,} x {cfg['seeds']} | {minutes_range(r['train_time_s'])} min | {score} | "
                      f"{', '.join(f'{v:g}' for v in f['per_seed'])} | {c['mean'][best]:.1f} ({c['env_steps'][best]:,}) | "
                      + (f"{before['final']['mean']:.1f} ± {before['final']['stderr']:.1f} |" if before else "— |"))
+    done = {(json.loads(p.read_text())["config"]["maze"], json.loads(p.read_text())["config"]["algo"])
+            for p in (ASSETS / "baselines" / "long").glob("maze-*.json")}
+    missing = [f"{m.replace('_', ' ')} {a.upper()}" for m in MAZE_LONG_MAZES for a in ("ppo", "a2c", "dqn")
+               if (m, a) not in done]
     lines += ["", "The memory observed (C[y,x,:]); accumulated steps to reach every exit with the frozen deterministic "
                   "policy (500 per exit not reached, lower is better). Ten times the main table's budget on the three "
-                  "mazes where an agent with the memory had not reached the optimal tour. One torch thread on one "
+                  "mazes where an agent with the memory had not reached the optimal tour at 30,000 steps (long "
+                  "corridor, cross, complex looped); a row with fewer than 3 seeds has only those yet"
+                  + (f"; not run yet: {', '.join(missing)}" if missing else "") + ". One torch thread on one "
                   "core of the shared 2-core CPU (`assets/baselines/long/`, docs/baselines.md)."]
     return "\n".join(lines)
 
