@@ -85,7 +85,7 @@ THROUGHPUT_FILES = ["bench/bicycle_mjx_gpu_ratio/h100_factorisations.json", "ben
                     "bench/bicycle_mjx_h100/remat.json", "bench/bicycle_mjx_h100/remat_10000.json",
                     "bench/bench_cpu_organism_2cores_avx2_round1.json",
                     "bench/bench_cpu_organism_2cores.json", "bench/bench_cpu_organism_2cores_microbatch250.json",
-                    "bench/bench_cpu.json", "bench/bench_bicycle_mjx_cpu.json", "bench/bench_gpu_h100_mjx.json", "bench/bench_gpu_h100.json",
+                    "bench/bench_cpu.json", "bench/bench_bicycle_mjx_cpu.json", "bench/bicycle_mjx_cpu_parts/cpu_1000_10000.json", "bench/bench_gpu_h100_mjx.json", "bench/bench_gpu_h100.json",
                     "bench/bicycle_mjx_h200/remat.json", "bench/bicycle_mjx_h200/plain.json"]
 
 
@@ -105,7 +105,8 @@ BARRIER_BICYCLE_FILES = {"bench/bicycle_mjx_cse/h200_barriers.json", "bench/bicy
 # the MJX bicycle's remat rows timed with today's rollout, which keeps the factorisations for the backward pass
 # (rollout.keep_factorisations; docs/bicycle_mjx.md, "Keeping the factorisations"); every other file's remat
 # rows recomputed them
-KEPT_FACTORISATION_FILES = {"bench/bicycle_mjx_gpu_ratio/h100_factorisations.json"}
+KEPT_FACTORISATION_FILES = {"bench/bicycle_mjx_gpu_ratio/h100_factorisations.json",
+                            "bench/bicycle_mjx_cpu_parts/cpu_1000_10000.json"}
 
 
 def code_label(rel: str, row: dict) -> str:
