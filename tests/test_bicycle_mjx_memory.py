@@ -1,4 +1,4 @@
-"""`mbptt bicycle train/eval/compare` on an MJX body with a memory cell, end to end through the CLI (a file
+"""`mbptt bicycle train/eval` on an MJX body with a memory cell, end to end through the CLI (a file
 of its own: its MJX compiles take a few minutes on the 2-core CPU, which pytest-xdist's --dist loadfile can
 then run beside the other MJX bicycle tests)."""
 
@@ -11,11 +11,11 @@ def _cli(capsys, *argv):
     return rc, out.out, out.err
 
 
-def test_train_eval_and_compare_an_mjx_body_with_a_memory_cell(capsys, tmp_path):
+def test_train_and_eval_an_mjx_body_with_a_memory_cell(capsys, tmp_path):
     """`train --body mjx-randlov --memory mgu` and `eval` of its checkpoint work as for the analytic
     body: the same eval JSON keys, the memory reaching the run's config and the actor (the
-    observation 6 + m wide, the actions 2 + 2m), and `compare --checkpoint` rides that controller,
-    memory and all, on both bodies."""
+    observation 6 + m wide, the actions 2 + 2m). (`compare`'s controlled ride with a memory:
+    tests/test_experiments_bicycle.py, on the analytic body, which costs no MJX compile.)"""
     import json
 
     from mbptt_mjx import checkpoint as ckpt
@@ -38,8 +38,3 @@ def test_train_eval_and_compare_an_mjx_body_with_a_memory_cell(capsys, tmp_path)
 
     train, ts, _ = load_checkpoint(str(run), rebuild)
     assert (train.env.obs_size, train.env.action_size) == (8, 6) and train.env.m == 2
-    rc, out, err = _cli(capsys, "compare", "--steps", "5", "--checkpoint", str(run), "--controlled-steps", "6",
-                        "--json")
-    assert rc == 0, err
-    ctl = json.loads(out)["cases"]["controller"]
-    assert ctl["trained_on"] == "mjx-randlov" and ctl["steps"] == 6 and ctl["compared_steps"] >= 1

@@ -318,6 +318,13 @@ def test_a_memory_cell_wraps_any_bicycle_body_and_round_trips():
         assert s.obs.shape == (plain.obs_size + 3,)
         np.testing.assert_array_equal(s.obs[:plain.obs_size], plain.reset_to(bike, goal).obs)
         assert BicycleConfig.from_json(cfg.to_json()) == cfg
+    # compare's controlled ride starts from (bike, goal) with a fresh memory, and rides it
+    from mbptt_mjx.experiments.bicycle import controlled_ride
+    from mbptt_mjx.policy import apply_actor, init_actor
+
+    params = init_actor(jax.random.key(1), cfg.actor, env.obs_size, env.action_size)
+    ride = controlled_ride(env, lambda p, o: apply_actor(cfg.actor, p, o), params, bike, goal, 5)
+    assert np.asarray(ride.omega).shape == (6,) and np.isfinite(np.asarray(ride.omega)).all()
     old = BicycleConfig().to_json()
     del old["memory"], old["memory_nodes"]
     assert BicycleConfig.from_json(old) == BicycleConfig() and BicycleConfig().memory == "none"

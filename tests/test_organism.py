@@ -162,7 +162,7 @@ def test_reset_uniform_maps_the_unit_cube_onto_the_task():
     np.testing.assert_allclose(np.asarray(s.task.xy), [-4.0, 4.0])
     assert float(s.task.z) == pytest.approx(0.5)
     ref = poe.reset_to(jnp.zeros(2), Food(jnp.array([-4.0, 4.0]), jnp.array(0.5)))
-    np.testing.assert_allclose(np.asarray(s.obs), np.asarray(poe._with_h(ref, poe.cell.init(poe.m)).obs))
+    np.testing.assert_allclose(np.asarray(s.obs), np.asarray(ref.obs))  # the wrapper's reset_to: a fresh memory too
     assert poe.start_dims == 3
     fixed = OrganismEnv(PointMassBody(), OrganismTaskConfig(task="fixed"))
     s = fixed.reset_uniform(jnp.array([0.25, 0.75]))

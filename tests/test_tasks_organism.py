@@ -94,7 +94,7 @@ def test_reset_uniform_has_the_law_of_reset():
             np.testing.assert_array_equal(np.asarray(x), np.asarray(y))
         # the observation is the task's own function of the drawn start
         again = jax.vmap(lambda s: env.reset_to(env.position(s), s.task))(cube)
-        np.testing.assert_allclose(np.asarray(cube.obs)[:, : env.env.obs_size], np.asarray(again.obs), rtol=1e-12)
+        np.testing.assert_allclose(np.asarray(cube.obs), np.asarray(again.obs), rtol=1e-12)  # memory's part: both fresh
 
 
 def _closed_form_bound(r: np.ndarray, horizon: int = 30, speed: float = 0.2, scale: float = 8.0) -> np.ndarray:
