@@ -147,7 +147,8 @@ def throughput(system: str, body: str, batch: int, *, steps: int | None = None, 
             seconds[name] = time.perf_counter() - t0
         return {"system": system, "body": body, "batch": batch, "steps": horizon,
                 "device": device or device_name(), "remat": remat, "microbatch": microbatch,
-                "forward_microbatch": forward_parts, "unroll": unroll, "compiled_only": True, "compile_s_forward": seconds["forward"], "compile_s_grad": seconds["grad"]}
+                "forward_microbatch": forward_parts, "unroll": unroll, "compiled_only": True,
+                "compile_s_forward": seconds["forward"], "compile_s_grad": seconds["grad"]}
     jax.block_until_ready(forward(params, states))  # compile + warm up
     jax.block_until_ready(grad(params, states))
     t_fwd = best_seconds(lambda: forward(params, states), min_time, max_repeats)
