@@ -434,9 +434,9 @@ def baselines_maze_long_table() -> str:
     lines = ["| maze | agent | optimal tour | env steps x seeds | training time per seed | tour: mean ± s.e. over "
              "seeds | every seed | the mean curve's best (at env steps) | at 30,000 steps x 3 seeds |",
              "|---|---|---|---|---|---|---|---|---|"]
-    for path in sorted((ASSETS / "baselines" / "long").glob("maze-*.json"),
-                       key=lambda p: (list(MAZES).index(json.loads(p.read_text())["config"]["maze"]), p.name)):
-        r = json.loads(path.read_text())
+    runs = sorted(((json.loads(p.read_text()), p.name) for p in (ASSETS / "baselines" / "long").glob("maze-*.json")),
+                  key=lambda rn: (list(MAZES).index(rn[0]["config"]["maze"]), rn[1]))
+    for r, _ in runs:
         cfg, f, c = r["config"], r["final"], r["curve"]
         best = min(range(len(c["mean"])), key=lambda i: c["mean"][i])
         before = short.get((cfg["maze"], cfg["memory"], cfg["algo"]))
@@ -445,8 +445,7 @@ def baselines_maze_long_table() -> str:
                      f"{cfg['timesteps']:,} x {cfg['seeds']} | {minutes_range(r['train_time_s'])} min | {score} | "
                      f"{', '.join(f'{v:g}' for v in f['per_seed'])} | {c['mean'][best]:.1f} ({c['env_steps'][best]:,}) | "
                      + (f"{before['final']['mean']:.1f} ± {before['final']['stderr']:.1f} |" if before else "— |"))
-    done = {(json.loads(p.read_text())["config"]["maze"], json.loads(p.read_text())["config"]["algo"])
-            for p in (ASSETS / "baselines" / "long").glob("maze-*.json")}
+    done = {(r["config"]["maze"], r["config"]["algo"]) for r, _ in runs}
     missing = [f"{m.replace('_', ' ')} {a.upper()}" for m in MAZE_LONG_MAZES for a in ("ppo", "a2c", "dqn")
                if (m, a) not in done]
     lines += ["", "The memory observed (C[y,x,:]); accumulated steps to reach every exit with the frozen deterministic "

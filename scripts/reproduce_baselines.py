@@ -59,8 +59,8 @@ LONG_RUNS = [BaselineConfig(env="organism", algo=a, task=t, memory="none" if t =
                             timesteps=1_000_000, eval_every=50_000)
              for t in ("poe", "fixed") for a in ("ppo", "a2c", "td3", "ddpg", "sac")]
 # and ten times the maze's budget where an agent with the memory had not reached the optimal tour at 30,000
-# steps (its curve not flat at the optimum): three mazes, every agent, the memory observed; about 8 min per
-# seed on one core here.
+# steps (its curve not flat at the optimum): three mazes, every agent, the memory observed; 2.5-15 min per
+# seed on one core here (docs/baselines.md).
 MAZE_LONG_STEPS = 300_000
 LONG_RUNS += [BaselineConfig(env="maze", algo=a, maze=m, memory="table", timesteps=MAZE_LONG_STEPS, seeds=3,
                              eval_every=25_000)

@@ -19,7 +19,7 @@ import jax.numpy as jnp
 
 from mbptt_mjx.bodies import randlov as phys
 from mbptt_mjx.learn.rollout import rollout, survival
-from mbptt_mjx.memory import CELLS, with_memory
+from mbptt_mjx.memory import CELLS, check_memory, with_memory
 from mbptt_mjx.policy import ActorConfig
 from mbptt_mjx.tasks.bicycle import BicycleEnv, BicycleTaskConfig
 
@@ -42,10 +42,7 @@ class BicycleConfig:
     def __post_init__(self):
         if self.body not in BODIES:
             raise ValueError(f"unknown body {self.body!r}; choose one of {', '.join(BODIES)}")
-        if self.memory not in CELLS:
-            raise ValueError(f"unknown memory type {self.memory!r}; choose one of {', '.join(CELLS)}")
-        if self.memory_nodes < 0:
-            raise ValueError(f"memory-nodes must be >= 0, got {self.memory_nodes}")
+        check_memory(self.memory, self.memory_nodes)
         if self.contact_timeconst is not None and self.body == "analytic":
             raise ValueError(f"the analytic body has no tyre contacts: a contact time constant "
                              f"({self.contact_timeconst!r} s) needs an MJX body ({', '.join(BODIES[1:])})")

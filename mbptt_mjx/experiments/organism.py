@@ -13,7 +13,7 @@ from typing import Any
 
 from mbptt_mjx.bodies.point_mass import PointMassBody
 from mbptt_mjx.env import Env
-from mbptt_mjx.memory import CELLS, with_memory
+from mbptt_mjx.memory import CELLS, check_memory, with_memory
 from mbptt_mjx.policy import ActorConfig
 from mbptt_mjx.tasks.organism import OrganismEnv, OrganismTaskConfig
 
@@ -33,10 +33,7 @@ class OrganismConfig:
     def __post_init__(self):
         if self.body not in BODIES:
             raise ValueError(f"unknown body {self.body!r}; choose one of {', '.join(BODIES)}")
-        if self.memory not in CELLS:
-            raise ValueError(f"unknown memory type {self.memory!r}; choose one of {', '.join(CELLS)}")
-        if self.memory_nodes < 0:
-            raise ValueError(f"memory-nodes must be >= 0, got {self.memory_nodes}")
+        check_memory(self.memory, self.memory_nodes)
 
     def to_json(self) -> dict:
         return dataclasses.asdict(self)
