@@ -25,7 +25,8 @@ Sections (``--only a,b``; default all that the machine allows):
   (analytic, mjx-randlov, mjx-benchmark) at ``--bicycle-batches`` rides of
   ``--bicycle-steps`` control steps (``--bicycle-remat``: the gradient recomputes
   each control step, so that large MJX batches fit; ``--bicycle-microbatch N``: it
-  is summed over parts of N rides; a row whose gradient does not fit the device's
+  is summed over parts of N rides; ``--bicycle-unroll K``: K control steps per loop
+  iteration, as the trainer's ``--unroll``; a row whose gradient does not fit the device's
   memory is recorded as ``skipped``; ``--bicycle-compile-only`` with ``--compile-cache
   DIR``: compile each row's programs into DIR and time nothing, so that one process
   per row fills the cache side by side and a later run times the rows alone);
@@ -114,6 +115,9 @@ def main(argv: list[str] | None = None) -> int:
                         "--microbatch; N divides each batch)")
     p.add_argument("--bicycle-microbatch", type=positive_int, default=None, metavar="N",
                    help="bicycle rows: the gradient is summed over parts of N rides (N divides each batch)")
+    p.add_argument("--bicycle-unroll", type=positive_int, default=1, metavar="K",
+                   help="bicycle rows: K control steps per iteration of the rollout's loop (the trainer's "
+                        "--unroll; 2 runs the MJX bodies' gradient faster on a GPU, for a longer compile)")
     p.add_argument("--target", type=float, action="append",
                    help="time-to-target validation rewards (default 23.88 analytic; 23.0 mjx)")
     p.add_argument("--max-seconds", type=float, default=600, help="give up on a time-to-target after this")
@@ -238,14 +242,14 @@ def main(argv: list[str] | None = None) -> int:
                 try:
                     row = bench.throughput("bicycle", b, n, steps=args.bicycle_steps, min_time=float("inf"),
                                            max_repeats=3, remat=args.bicycle_remat,
-                                           microbatch=args.bicycle_microbatch,
+                                           microbatch=args.bicycle_microbatch, unroll=args.bicycle_unroll,
                                            compile_only=args.bicycle_compile_only)
                 except Exception as e:  # a batch this machine can't step, or whose gradient outgrows its memory
                     if not isinstance(e, ValueError) and "RESOURCE_EXHAUSTED" not in str(e):
                         raise
                     row = {"system": "bicycle", "body": b, "batch": n, "steps": args.bicycle_steps,
                            "remat": args.bicycle_remat, "microbatch": args.bicycle_microbatch,
-                           "device": bench.device_name(),
+                           "unroll": args.bicycle_unroll, "device": bench.device_name(),
                            "skipped": str(e).splitlines()[0][:500]}
                 result["bicycle"].append(row)
                 checkpoint_partial()

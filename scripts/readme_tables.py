@@ -75,7 +75,8 @@ def organism_table(rel: str) -> str:
 # organism_h100_levers/ (2026-12-22, the same code on one H100) bench_gpu_h100.json's
 # bicycle_mjx_gpu_ratio/ (2026-12-24, the committed rollout, one H100 and one H200; its h200.json after
 # bicycle_mjx_cse/h200.json, so that the earlier 1,000-ride run stays the one shown; README.md there has every run)
-THROUGHPUT_FILES = ["bench/bicycle_mjx_gpu_ratio/h100_factorisations.json", "bench/bicycle_mjx_gpu_ratio/h100.json", "bench/bicycle_mjx_cse/h200.json",
+THROUGHPUT_FILES = ["bench/bicycle_mjx_gpu_ratio/h100_factorisations.json", "bench/bicycle_mjx_gpu_ratio/h100_randlov.json",
+                    "bench/bicycle_mjx_gpu_ratio/h100_unroll2.json", "bench/bicycle_mjx_gpu_ratio/h100.json", "bench/bicycle_mjx_cse/h200.json",
                     "bench/bicycle_mjx_gpu_ratio/h200.json", "bench/bicycle_mjx_cse/h200_barriers.json",
                     "bench/bicycle_mjx_unrolled/h100_1000.json", "bench/bicycle_mjx_unrolled/h100_10000.json",
                     "bench/bicycle_mjx_unrolled/h100_before_1000.json", "bench/bicycle_mjx_unrolled/cpu_after.json",
@@ -106,6 +107,7 @@ BARRIER_BICYCLE_FILES = {"bench/bicycle_mjx_cse/h200_barriers.json", "bench/bicy
 # (rollout.keep_factorisations; docs/bicycle_mjx.md, "Keeping the factorisations"); every other file's remat
 # rows recomputed them
 KEPT_FACTORISATION_FILES = {"bench/bicycle_mjx_gpu_ratio/h100_factorisations.json",
+                            "bench/bicycle_mjx_gpu_ratio/h100_randlov.json", "bench/bicycle_mjx_gpu_ratio/h100_unroll2.json",
                             "bench/bicycle_mjx_cpu_parts/cpu_1000_10000.json"}
 
 
@@ -153,7 +155,7 @@ def throughput_table() -> str:
                   "pass instead (all of it but its factorisations and triangular solves, which are kept), so that large MJX "
                   "batches fit; \"both passes in parts of N\": a CPU row of more MJX bicycle rides than one compiled call "
                   "takes there (512: docs/bicycle_mjx.md, \"Known problems\"), forward and gradient summed over parts of N "
-                  "rides in one scan; \"unroll K\" (`--organism-unroll`, the trainer's "
+                  "rides in one scan; \"unroll K\" (`--organism-unroll`, `--bicycle-unroll`, the trainer's "
                   "`--unroll`) runs K control steps per iteration of the rollout's loop; \"loops (before 2026-12-24)\": the "
                   "MJX bicycle as it was before its substeps were unrolled and its line search cut to one step "
                   "(docs/bicycle_mjx.md, \"The gradient at 4x a forward step\"); \"CSE barriers (76570cb)\": the "

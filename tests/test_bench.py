@@ -216,6 +216,23 @@ def test_the_bench_scripts_compile_only_rows_fill_the_cache_that_a_timed_run_the
         in capsys.readouterr().err
 
 
+def test_the_bench_scripts_bicycle_unroll_reaches_the_rows_and_refuses_a_count_below_one(script, tmp_path, capsys):
+    """`--bicycle-unroll K` times the rollout with K control steps per loop iteration (each row says
+    so); K must be a positive integer, and the error names the value given."""
+    import json
+
+    out = tmp_path / "rows.json"
+    assert script.main(["--only", "bicycle", "--bicycle-bodies", "analytic", "--bicycle-batches", "2",
+                        "--bicycle-steps", "4", "--bicycle-unroll", "2", "--out", str(out)]) == 0
+    (row,) = json.loads(out.read_text())["bicycle"]
+    assert row["unroll"] == 2 and row["grad_over_forward"] > 0
+    capsys.readouterr()
+    with pytest.raises(SystemExit) as e:
+        script.main(["--only", "bicycle", "--bicycle-unroll", "0"])
+    err = capsys.readouterr().err
+    assert e.value.code == 2 and "argument --bicycle-unroll: expected a positive integer, got 0" in err
+
+
 def test_cpu_timings_name_the_widest_vector_extension_of_the_host():
     # two hosts that both read "AMD EPYC, 2 cores" trained 2.7x apart: the rows must tell them apart
     epyc = "processor\t: 0\nmodel name\t: AMD EPYC\nflags\t\t: fpu sse2 avx avx2 fma {}\n"

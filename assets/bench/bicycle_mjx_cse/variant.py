@@ -5,7 +5,7 @@ ran them as variant37.py, the same code): sub (remat per mjx.step substep instea
 step's other work stored) and mbN (V0, the gradient summed over parts of N rides); since call 8: chol (V0 with
 the remat policy that keeps the outputs of the step's Cholesky factorisations and triangular solves for the
 backward pass, `rollout.keep_factorisations`, the committed rollout since) and cholonly (keeping the
-factorisations only). Each variant sets the rollout's `jax.checkpoint` arguments itself, so that a row means
+factorisations only); since call 10: cholu2 (chol with two control steps per loop iteration, as unroll2). Each variant sets the rollout's `jax.checkpoint` arguments itself, so that a row means
 the same whatever the committed rollout passes."""
 import json, sys, time, types
 import jax
@@ -24,11 +24,11 @@ if variant == "dots":
     kw = dict(prevent_cse=False, policy=jax.checkpoint_policies.dots_saveable)
 if variant == "nothing":
     kw = dict(prevent_cse=False, policy=jax.checkpoint_policies.nothing_saveable)
-if variant == "chol":
+if variant in ("chol", "cholu2"):
     kw = dict(prevent_cse=False, policy=R.keep_factorisations)
 if variant == "cholonly":
     kw = dict(prevent_cse=False, policy=lambda prim, *_, **__: prim.name == "cholesky")
-if variant not in ("V0", "cse", "dots", "nothing", "unroll2", "plain", "sub", "chol", "cholonly") and not (variant.startswith("mb") and variant[2:].isdigit()):
+if variant not in ("V0", "cse", "dots", "nothing", "unroll2", "plain", "sub", "chol", "cholonly", "cholu2") and not (variant.startswith("mb") and variant[2:].isdigit()):
     raise SystemExit(f"unknown variant {variant}")
 micro = int(variant[2:]) if variant.startswith("mb") else None
 if variant == "sub":
@@ -46,7 +46,7 @@ if kw:
     R.jax = shim
 t0 = time.perf_counter()
 row = bench.throughput("bicycle", body, batch, steps=steps, remat=variant not in ("plain", "sub"), microbatch=micro,
-                       unroll=2 if variant == "unroll2" else 1, compile_only=compile_only)
+                       unroll=2 if variant in ("unroll2", "cholu2") else 1, compile_only=compile_only)
 row["variant"] = variant; row["wall_s"] = time.perf_counter() - t0
 try:
     st = jax.devices()[0].memory_stats() or {}
