@@ -453,8 +453,9 @@ def baselines_maze_long_table() -> str:
     lines += ["", "The memory observed (C[y,x,:]); accumulated steps to reach every exit with the frozen deterministic "
                   "policy (500 per exit not reached, lower is better). Ten times the main table's budget on the three "
                   "mazes where an agent with the memory had not reached the optimal tour at 30,000 steps (long "
-                  "corridor, cross, complex looped); a row with fewer than 3 seeds has only those yet"
-                  + (f"; not run yet: {', '.join(missing)}" if missing else "") + ". One torch thread on one "
+                  "corridor, cross, complex looped)"
+                  + ("; a row with fewer than 3 seeds has only those yet" if any(r["config"]["seeds"] < 3 for r, _ in runs)
+                     else "") + (f"; not run yet: {', '.join(missing)}" if missing else "") + ". One torch thread on one "
                   "core of the shared 2-core CPU (`assets/baselines/long/`, docs/baselines.md)."]
     return "\n".join(lines)
 
