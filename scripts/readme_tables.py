@@ -492,6 +492,11 @@ def baselines_lr_table() -> str:
 BRAX_LEARNERS = {"bptt": "BPTT (ours)", "apg": "Brax APG", "ppo": "Brax PPO"}
 
 
+# APG's gradient window, BraxCompareConfig.apg_horizon's default since its tuning (docs/baselines.md, "Tuning
+# APG"); a row timed with another (the comparison's runs before it: 60) says so
+APG_DEFAULT_WINDOW = 30
+
+
 def brax_compare_table() -> str:
     """Brax APG and PPO beside our BPTT (scripts/compare_brax.py, assets/baselines/compare_brax_*.json)."""
     files = sorted((ASSETS / "baselines").glob("compare_brax_*.json"))
@@ -511,6 +516,9 @@ def brax_compare_table() -> str:
             where = machine(r["machine"])
             opt = (x.get("settings") or {}).get("optimizer") if name == "bptt" else None
             label = BRAX_LEARNERS[name] + (f", {opt}" if opt else "")
+            window = (x.get("settings") or {}).get("horizon_length") if name == "apg" else None
+            if window is not None and window != APG_DEFAULT_WINDOW:  # the tuned setting (docs/baselines.md)
+                label += f", windows of {window} steps"
             if "_warm" in p.stem or (r.get("compile_cache") or {}).get("entries_at_start", 0) > 0:
                 label += ", warm compile cache"
             lines.append(f"| {label} | {where} ({load}) | {r['config']['seed']} | " + " | ".join(cells)

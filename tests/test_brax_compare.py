@@ -40,7 +40,8 @@ def test_the_recorder_stops_at_the_budget_or_goes_on_past_the_last_target():
 def test_the_settings_give_brax_what_the_recipe_says():
     cfg = BraxCompareConfig(apg_updates=1_050, apg_eval_every=100, ppo_steps=3_500_000, ppo_eval_every=1_000_000)
     apg = apg_settings(cfg)
-    assert (apg["num_envs"], apg["horizon_length"], apg["learning_rate"]) == (300, 60, 3e-3)
+    # the tuned window: one 30-step episode (docs/baselines.md, "Tuning APG")
+    assert (apg["num_envs"], apg["horizon_length"], apg["learning_rate"]) == (300, 30, 3e-3)
     assert apg["policy_updates"] == 1_000 and apg["num_evals"] == 11  # whole epochs of 100 updates
     assert apg["num_eval_envs"] == 10_000 and apg["deterministic_eval"] and apg["episode_length"] == 30
     ppo = ppo_settings(cfg)

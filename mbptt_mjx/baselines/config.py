@@ -119,7 +119,7 @@ class BraxCompareConfig:
     action_scale: float = 5.0  # Brax: the env multiplies the policy's actions in [-1, 1] by this
     bptt_eval_every: int = 10  # BPTT: iterations between validations (its default chunk is 250)
     apg_envs: int = 300  # APG: parallel envs (trajectories per update)
-    apg_horizon: int = 60  # APG: steps per gradient window (two 30-step episodes, auto-reset between)
+    apg_horizon: int = 30  # APG: steps per gradient window (30: one episode; 60, two with an auto-reset between, reached 23 later in the tuning: docs/baselines.md)
     apg_lr: float = 3e-3  # APG: initial learning rate
     apg_decay: float = 0.9998  # APG: learning-rate decay per update (Brax's exponential schedule; Brax's default 0.997)
     apg_updates: int = 20_000  # APG: policy updates at most
