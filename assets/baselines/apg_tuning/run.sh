@@ -8,7 +8,7 @@ one() {  # name core args...
   local name=$1 core=$2; shift 2
   [ -f $D/$name.json ] && return 0
   taskset -c $core $PY scripts/compare_brax.py --only apg --seed ${SEED:-0} --budget-s $B --no-progress \
-      --out $D/$name.json "$@" > $D/$name.log 2>&1
+      --out $D/$name.json "$@" > ${LOGS:-/tmp}/apg_$name.log 2>&1  # the logs held only import warnings
 }
 (one lr1e-2 0 --apg-lr 1e-2; one nodecay 0 --apg-decay 1.0; one envs1000 0 --apg-envs 1000) &
 (one lr1e-3_nodecay 1 --apg-lr 1e-3 --apg-decay 1.0; one horizon30 1 --apg-horizon 30; one lr1e-2_decay0.9995 1 --apg-lr 1e-2 --apg-decay 0.9995) &
