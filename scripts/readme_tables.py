@@ -75,7 +75,8 @@ def organism_table(rel: str) -> str:
 # organism_h100_levers/ (2026-12-22, the same code on one H100) bench_gpu_h100.json's
 # bicycle_mjx_gpu_ratio/ (2026-12-24, the committed rollout, one H100 and one H200; its h200.json after
 # bicycle_mjx_cse/h200.json, so that the earlier 1,000-ride run stays the one shown; README.md there has every run)
-THROUGHPUT_FILES = ["bench/bicycle_mjx_gpu_ratio/h100_factorisations.json", "bench/bicycle_mjx_gpu_ratio/h100.json", "bench/bicycle_mjx_cse/h200.json",
+THROUGHPUT_FILES = ["bench/bicycle_mjx_gpu_ratio/h100_factorisations.json", "bench/bicycle_mjx_gpu_ratio/h100_randlov.json",
+                    "bench/bicycle_mjx_gpu_ratio/h100_unroll2.json", "bench/bicycle_mjx_gpu_ratio/h100.json", "bench/bicycle_mjx_cse/h200.json",
                     "bench/bicycle_mjx_gpu_ratio/h200.json", "bench/bicycle_mjx_cse/h200_barriers.json",
                     "bench/bicycle_mjx_unrolled/h100_1000.json", "bench/bicycle_mjx_unrolled/h100_10000.json",
                     "bench/bicycle_mjx_unrolled/h100_before_1000.json", "bench/bicycle_mjx_unrolled/cpu_after.json",
@@ -106,6 +107,7 @@ BARRIER_BICYCLE_FILES = {"bench/bicycle_mjx_cse/h200_barriers.json", "bench/bicy
 # (rollout.keep_factorisations; docs/bicycle_mjx.md, "Keeping the factorisations"); every other file's remat
 # rows recomputed them
 KEPT_FACTORISATION_FILES = {"bench/bicycle_mjx_gpu_ratio/h100_factorisations.json",
+                            "bench/bicycle_mjx_gpu_ratio/h100_randlov.json", "bench/bicycle_mjx_gpu_ratio/h100_unroll2.json",
                             "bench/bicycle_mjx_cpu_parts/cpu_1000_10000.json"}
 
 
@@ -153,7 +155,7 @@ def throughput_table() -> str:
                   "pass instead (all of it but its factorisations and triangular solves, which are kept), so that large MJX "
                   "batches fit; \"both passes in parts of N\": a CPU row of more MJX bicycle rides than one compiled call "
                   "takes there (512: docs/bicycle_mjx.md, \"Known problems\"), forward and gradient summed over parts of N "
-                  "rides in one scan; \"unroll K\" (`--organism-unroll`, the trainer's "
+                  "rides in one scan; \"unroll K\" (`--organism-unroll`, `--bicycle-unroll`, the trainer's "
                   "`--unroll`) runs K control steps per iteration of the rollout's loop; \"loops (before 2026-12-24)\": the "
                   "MJX bicycle as it was before its substeps were unrolled and its line search cut to one step "
                   "(docs/bicycle_mjx.md, \"The gradient at 4x a forward step\"); \"CSE barriers (76570cb)\": the "
@@ -451,8 +453,9 @@ def baselines_maze_long_table() -> str:
     lines += ["", "The memory observed (C[y,x,:]); accumulated steps to reach every exit with the frozen deterministic "
                   "policy (500 per exit not reached, lower is better). Ten times the main table's budget on the three "
                   "mazes where an agent with the memory had not reached the optimal tour at 30,000 steps (long "
-                  "corridor, cross, complex looped); a row with fewer than 3 seeds has only those yet"
-                  + (f"; not run yet: {', '.join(missing)}" if missing else "") + ". One torch thread on one "
+                  "corridor, cross, complex looped)"
+                  + ("; a row with fewer than 3 seeds has only those yet" if any(r["config"]["seeds"] < 3 for r, _ in runs)
+                     else "") + (f"; not run yet: {', '.join(missing)}" if missing else "") + ". One torch thread on one "
                   "core of the shared 2-core CPU (`assets/baselines/long/`, docs/baselines.md)."]
     return "\n".join(lines)
 
@@ -489,6 +492,11 @@ def baselines_lr_table() -> str:
 BRAX_LEARNERS = {"bptt": "BPTT (ours)", "apg": "Brax APG", "ppo": "Brax PPO"}
 
 
+# APG's gradient window, BraxCompareConfig.apg_horizon's default since its tuning (docs/baselines.md, "Tuning
+# APG"); a row timed with another (the comparison's runs before it: 60) says so
+APG_DEFAULT_WINDOW = 30
+
+
 def brax_compare_table() -> str:
     """Brax APG and PPO beside our BPTT (scripts/compare_brax.py, assets/baselines/compare_brax_*.json)."""
     files = sorted((ASSETS / "baselines").glob("compare_brax_*.json"))
@@ -508,6 +516,9 @@ def brax_compare_table() -> str:
             where = machine(r["machine"])
             opt = (x.get("settings") or {}).get("optimizer") if name == "bptt" else None
             label = BRAX_LEARNERS[name] + (f", {opt}" if opt else "")
+            window = (x.get("settings") or {}).get("horizon_length") if name == "apg" else None
+            if window is not None and window != APG_DEFAULT_WINDOW:  # the tuned setting (docs/baselines.md)
+                label += f", windows of {window} steps"
             if "_warm" in p.stem or (r.get("compile_cache") or {}).get("entries_at_start", 0) > 0:
                 label += ", warm compile cache"
             lines.append(f"| {label} | {where} ({load}) | {r['config']['seed']} | " + " | ".join(cells)
