@@ -168,19 +168,22 @@ CELLS: dict[str, Callable[[], MemoryCell]] = {
 }
 
 
+def _check_cell(name: str) -> None:
+    if name not in CELLS:
+        raise ValueError(f"unknown memory type {name!r}; choose one of {', '.join(CELLS)}")
+
+
 def check_memory(name: str, m: int) -> None:
     """ValueError naming the bad value unless `name` is one of CELLS and `m` (memory nodes) is >= 0:
     an experiment config's check, before any env is built."""
-    if name not in CELLS:
-        raise ValueError(f"unknown memory type {name!r}; choose one of {', '.join(CELLS)}")
+    _check_cell(name)
     if m < 0:
         raise ValueError(f"memory-nodes must be >= 0, got {m}")
 
 
 def make_cell(name: str) -> MemoryCell:
     """The memory cell called `name` (one of CELLS)."""
-    if name not in CELLS:
-        raise ValueError(f"unknown memory type {name!r}; choose one of {', '.join(CELLS)}")
+    _check_cell(name)
     return CELLS[name]()
 
 

@@ -492,13 +492,13 @@ def baselines_lr_table() -> str:
 BRAX_LEARNERS = {"bptt": "BPTT (ours)", "apg": "Brax APG", "ppo": "Brax PPO"}
 
 
-# APG's gradient window, BraxCompareConfig.apg_horizon's default since its tuning (docs/baselines.md, "Tuning
-# APG"); a row timed with another (the comparison's runs before it: 60) says so
-APG_DEFAULT_WINDOW = 30
-
-
 def brax_compare_table() -> str:
     """Brax APG and PPO beside our BPTT (scripts/compare_brax.py, assets/baselines/compare_brax_*.json)."""
+    from mbptt_mjx.baselines.config import BraxCompareConfig
+
+    # an APG row timed with another gradient window than today's default (tuned: docs/baselines.md, "Tuning
+    # APG"; the comparison's runs before the tuning used 60) says so
+    default_window = BraxCompareConfig().apg_horizon
     files = sorted((ASSETS / "baselines").glob("compare_brax_*.json"))
     runs = [(p, json.loads(p.read_text())) for p in files]
     targets = sorted({t for _, r in runs for t in r["targets"]})
@@ -517,7 +517,7 @@ def brax_compare_table() -> str:
             opt = (x.get("settings") or {}).get("optimizer") if name == "bptt" else None
             label = BRAX_LEARNERS[name] + (f", {opt}" if opt else "")
             window = (x.get("settings") or {}).get("horizon_length") if name == "apg" else None
-            if window is not None and window != APG_DEFAULT_WINDOW:  # the tuned setting (docs/baselines.md)
+            if window is not None and window != default_window:
                 label += f", windows of {window} steps"
             if "_warm" in p.stem or (r.get("compile_cache") or {}).get("entries_at_start", 0) > 0:
                 label += ", warm compile cache"
