@@ -26,7 +26,7 @@
 
   <!-- timestep = control_period / substeps; gravity is irrelevant (planar
        motion, the joints are horizontal) but kept off to say so. -->
-  <option timestep="1" integrator="Euler" gravity="0 0 0"/>
+  <option timestep="1" integrator="Euler" gravity="0 0 0" jacobian="sparse"/>
 
   <custom>
     <numeric name="control_period" data="1.0"/>

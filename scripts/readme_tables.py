@@ -75,7 +75,9 @@ def organism_table(rel: str) -> str:
 # organism_h100_levers/ (2026-12-22, the same code on one H100) bench_gpu_h100.json's
 # bicycle_mjx_gpu_ratio/ (2026-12-24, the committed rollout, one H100 and one H200; its h200.json after
 # bicycle_mjx_cse/h200.json, so that the earlier 1,000-ride run stays the one shown; README.md there has every run)
-THROUGHPUT_FILES = ["bench/bicycle_mjx_gpu_ratio/h100_factorisations.json", "bench/bicycle_mjx_gpu_ratio/h100_randlov.json",
+THROUGHPUT_FILES = ["bench/organism_fast/sparse_mjx/call2_h200/thr_mjx_sparse_b1000.json",
+                    "bench/organism_fast/sparse_mjx/call2_h200/thr_mjx_dense_b1000.json",
+                    "bench/bicycle_mjx_gpu_ratio/h100_factorisations.json", "bench/bicycle_mjx_gpu_ratio/h100_randlov.json",
                     "bench/bicycle_mjx_gpu_ratio/h100_unroll2.json", "bench/bicycle_mjx_gpu_ratio/h100.json", "bench/bicycle_mjx_cse/h200.json",
                     "bench/bicycle_mjx_gpu_ratio/h200.json", "bench/bicycle_mjx_cse/h200_barriers.json",
                     "bench/bicycle_mjx_unrolled/h100_1000.json", "bench/bicycle_mjx_unrolled/h100_10000.json",
@@ -111,8 +113,17 @@ KEPT_FACTORISATION_FILES = {"bench/bicycle_mjx_gpu_ratio/h100_factorisations.jso
                             "bench/bicycle_mjx_cpu_parts/cpu_1000_10000.json"}
 
 
+# the MJX organism's rows timed with models/organism.xml's mass matrix on MJX's sparse path (jacobian="sparse",
+# 2026-12-25; docs/mjx_organism.md, "The mass matrix through MJX's sparse path"); every earlier file's MJX organism
+# rows ran the dense one, factorised by LAPACK or cuSOLVER custom calls
+SPARSE_ORGANISM_FILES = {"bench/organism_fast/sparse_mjx/call2_h200/thr_mjx_sparse_b1000.json"}
+
+
 def code_label(rel: str, row: dict) -> str:
-    """Which earlier code of the MJX bicycle's gradient a row of file `rel` timed ("" for today's)."""
+    """Which earlier code of the MJX bicycle's gradient, or of the MJX organism's model, a row of file `rel`
+    timed ("" for today's)."""
+    if row["system"] == "organism" and row["body"] == "mjx":
+        return "" if rel in SPARSE_ORGANISM_FILES else "dense mass matrix (before 2026-12-25)"
     if not row["body"].startswith("mjx-"):
         return ""
     if rel in LOOPED_BICYCLE_FILES:
@@ -162,7 +173,9 @@ def throughput_table() -> str:
                   "rollout's recomputed steps still fenced by JAX's CSE barriers, as before 2026-12-24 "
                   "(docs/bicycle_mjx.md, \"Without the CSE barriers\"); \"factorisations recomputed (601e731)\": the "
                   "remat rollout as it was before it kept the Cholesky factorisations and triangular solves for the "
-                  "backward pass (docs/bicycle_mjx.md, \"Keeping the factorisations\")."]
+                  "backward pass (docs/bicycle_mjx.md, \"Keeping the factorisations\"); \"dense mass matrix (before "
+                  "2026-12-25)\": the MJX organism before its model's mass matrix moved to MJX's sparse path "
+                  "(docs/mjx_organism.md, \"The mass matrix through MJX's sparse path\")."]
     return "\n".join(lines)
 
 
@@ -190,7 +203,15 @@ def time_to_target_table() -> str:
                 "bench/organism_fast/gpu_screen_h100/call1_ttt_setting.json",
                 "bench/organism_fast/gpu_screen_h100/call1_ttt_batch1000_lr2e-2.json",
                 "bench/organism_fast/gpu_screen_h100/call2_ttt_setting.json",
-                "bench/organism_fast/gpu_screen_h100/call2_ttt_batch1000_lr2e-2.json"):
+                "bench/organism_fast/gpu_screen_h100/call2_ttt_batch1000_lr2e-2.json",
+                # 64 memory cells with the GPU setting on one H100, and the MJX organism's mass matrix dense
+                # against sparse on one H200 (docs/organism.md, "64 cells, and the MJX body's sparse mass matrix")
+                "bench/organism_fast/sparse_mjx/call1_h100/a64_s0.json",
+                "bench/organism_fast/sparse_mjx/call1_h100/a64_s1.json",
+                "bench/organism_fast/sparse_mjx/call1_h100/a64_s2.json",
+                "bench/organism_fast/sparse_mjx/call2_h200/mjx_dense_s1.json",
+                "bench/organism_fast/sparse_mjx/call2_h200/mjx_sparse_s1.json",
+                "bench/organism_fast/sparse_mjx/call2_h200/mjx_sparse_s0.json"):
         runs += [(r, rel) for r in _load(rel)["time_to_target"]]
     for r, rel in runs:
         o = r.get("overrides") or {}

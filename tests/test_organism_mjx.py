@@ -69,6 +69,22 @@ def test_model_is_named_contact_free_and_uses_jax_impl(stiff):
     assert int(d._impl.ncon) == 0
 
 
+def test_the_step_and_its_gradient_call_no_linear_algebra_library(stiff):
+    # jacobian="sparse": MJX factorises the mass matrix (and the implicit damping's M + h D) with its own
+    # elementwise LDL instead of Cholesky custom calls (LAPACK here, cuSOLVER/cuBLAS on a GPU), which XLA
+    # cannot fuse with the rest of the step (docs/mjx_organism.md, "The mass matrix through MJX's sparse path")
+    m = mujoco.MjModel.from_xml_path(str(MODEL_PATH))
+    assert m.opt.jacobian == mujoco.mjtJacobian.mjJAC_SPARSE
+    state = stiff.init(jnp.array([0.3, -0.2]))
+
+    def loss(action):
+        s = stiff.step(state, action)
+        return jnp.sum(s.qpos ** 2) + jnp.sum(s.qvel ** 2)
+
+    hlo = jax.jit(jax.value_and_grad(loss)).lower(jnp.array([0.5, -1.0])).compile().as_text()
+    assert "custom_call_target" not in hlo, [line for line in hlo.splitlines() if "custom_call_target" in line][:3]
+
+
 def test_scene_model_places_food_and_trail_without_touching_the_physics(stiff):
     m = scene_model(stiff.mj_model, (1.5, -2.0), np.arange(20.0).reshape(10, 2))
     np.testing.assert_allclose(m.geom_pos[m.geom("food").id, :2], (1.5, -2.0))
