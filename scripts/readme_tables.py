@@ -75,7 +75,9 @@ def organism_table(rel: str) -> str:
 # organism_h100_levers/ (2026-12-22, the same code on one H100) bench_gpu_h100.json's
 # bicycle_mjx_gpu_ratio/ (2026-12-24, the committed rollout, one H100 and one H200; its h200.json after
 # bicycle_mjx_cse/h200.json, so that the earlier 1,000-ride run stays the one shown; README.md there has every run)
-THROUGHPUT_FILES = ["bench/organism_fast/sparse_mjx/call2_h200/thr_mjx_sparse_b1000.json",
+THROUGHPUT_FILES = ["bench/organism_fast/sparse_mjx/call3_h100/thr_mjx_sparse_b1000.json",
+                    "bench/organism_fast/sparse_mjx/call3_h100/thr_mjx_dense_b1000.json",
+                    "bench/organism_fast/sparse_mjx/call2_h200/thr_mjx_sparse_b1000.json",
                     "bench/organism_fast/sparse_mjx/call2_h200/thr_mjx_dense_b1000.json",
                     "bench/bicycle_mjx_gpu_ratio/h100_factorisations.json", "bench/bicycle_mjx_gpu_ratio/h100_randlov.json",
                     "bench/bicycle_mjx_gpu_ratio/h100_unroll2.json", "bench/bicycle_mjx_gpu_ratio/h100.json", "bench/bicycle_mjx_cse/h200.json",
@@ -116,7 +118,8 @@ KEPT_FACTORISATION_FILES = {"bench/bicycle_mjx_gpu_ratio/h100_factorisations.jso
 # the MJX organism's rows timed with models/organism.xml's mass matrix on MJX's sparse path (jacobian="sparse",
 # 2026-12-25; docs/mjx_organism.md, "The mass matrix through MJX's sparse path"); every earlier file's MJX organism
 # rows ran the dense one, factorised by LAPACK or cuSOLVER custom calls
-SPARSE_ORGANISM_FILES = {"bench/organism_fast/sparse_mjx/call2_h200/thr_mjx_sparse_b1000.json"}
+SPARSE_ORGANISM_FILES = {"bench/organism_fast/sparse_mjx/call3_h100/thr_mjx_sparse_b1000.json",
+                         "bench/organism_fast/sparse_mjx/call2_h200/thr_mjx_sparse_b1000.json"}
 
 
 def code_label(rel: str, row: dict) -> str:
@@ -205,13 +208,15 @@ def time_to_target_table() -> str:
                 "bench/organism_fast/gpu_screen_h100/call2_ttt_setting.json",
                 "bench/organism_fast/gpu_screen_h100/call2_ttt_batch1000_lr2e-2.json",
                 # 64 memory cells with the GPU setting on one H100, and the MJX organism's mass matrix dense
-                # against sparse on one H200 (docs/organism.md, "64 cells, and the MJX body's sparse mass matrix")
+                # against sparse on one H200 and one H100 (docs/organism.md, "64 cells, and the MJX body's sparse mass matrix")
                 "bench/organism_fast/sparse_mjx/call1_h100/a64_s0.json",
                 "bench/organism_fast/sparse_mjx/call1_h100/a64_s1.json",
                 "bench/organism_fast/sparse_mjx/call1_h100/a64_s2.json",
                 "bench/organism_fast/sparse_mjx/call2_h200/mjx_dense_s1.json",
                 "bench/organism_fast/sparse_mjx/call2_h200/mjx_sparse_s1.json",
-                "bench/organism_fast/sparse_mjx/call2_h200/mjx_sparse_s0.json"):
+                "bench/organism_fast/sparse_mjx/call2_h200/mjx_sparse_s0.json",
+                "bench/organism_fast/sparse_mjx/call3_h100/mjx_dense_s0.json",
+                "bench/organism_fast/sparse_mjx/call3_h100/mjx_sparse_s0.json"):
         runs += [(r, rel) for r in _load(rel)["time_to_target"]]
     for r, rel in runs:
         o = r.get("overrides") or {}
