@@ -208,7 +208,7 @@ def time_to_target_table() -> str:
                 "bench/organism_fast/gpu_screen_h100/call2_ttt_setting.json",
                 "bench/organism_fast/gpu_screen_h100/call2_ttt_batch1000_lr2e-2.json",
                 # 64 memory cells with the GPU setting on one H100, and the MJX organism's mass matrix dense
-                # against sparse on one H200 and one H100 (docs/organism.md, "64 cells, and the MJX body's sparse mass matrix")
+                # against sparse on one H200 and one H100 (docs/organism.md, "64 cells on one H100, and the MJX body's sparse mass matrix")
                 "bench/organism_fast/sparse_mjx/call1_h100/a64_s0.json",
                 "bench/organism_fast/sparse_mjx/call1_h100/a64_s1.json",
                 "bench/organism_fast/sparse_mjx/call1_h100/a64_s2.json",
