@@ -25,7 +25,10 @@
   <compiler angle="radian" autolimits="true"/>
 
   <!-- timestep = control_period / substeps; gravity is irrelevant (planar
-       motion, the joints are horizontal) but kept off to say so. -->
+       motion, the joints are horizontal) but kept off to say so.
+       jacobian="sparse": MJX factorises the (constant) mass matrix with its own
+       elementwise LDL instead of Cholesky custom calls that XLA cannot fuse: on a
+       GPU 1.9x the forward steps per second (docs/mjx_organism.md). -->
   <option timestep="1" integrator="Euler" gravity="0 0 0" jacobian="sparse"/>
 
   <custom>

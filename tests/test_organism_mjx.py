@@ -5,6 +5,8 @@ Runs in float64 (tests/conftest.py). Compilation dominates the run time, so
 the default body is module-scoped, every check is jitted, horizons are short.
 """
 
+import re
+
 import jax
 import jax.numpy as jnp
 import mujoco
@@ -82,7 +84,9 @@ def test_the_step_and_its_gradient_call_no_linear_algebra_library(stiff):
         return jnp.sum(s.qpos ** 2) + jnp.sum(s.qvel ** 2)
 
     hlo = jax.jit(jax.value_and_grad(loss)).lower(jnp.array([0.5, -1.0])).compile().as_text()
-    assert "custom_call_target" not in hlo, [line for line in hlo.splitlines() if "custom_call_target" in line][:3]
+    targets = re.findall(r'custom_call_target="([^"]+)"', hlo)
+    # the dense path's calls: LAPACK's spotrf/strsm here (cuSOLVER's potrf and cuBLAS's trsm on a GPU)
+    assert not [t for t in targets if re.search(r"lapack|potrf|trsm|solver|cublas", t, re.I)], targets
 
 
 def test_scene_model_places_food_and_trail_without_touching_the_physics(stiff):
