@@ -5,6 +5,8 @@ Runs in float64 (tests/conftest.py). Compilation dominates the run time, so
 the default body is module-scoped, every check is jitted, horizons are short.
 """
 
+import re
+
 import jax
 import jax.numpy as jnp
 import mujoco
@@ -67,6 +69,24 @@ def test_model_is_named_contact_free_and_uses_jax_impl(stiff):
     d = jax.jit(mjx.step)(stiff.model, mjx.make_data(stiff.model))
     assert d._impl.efc_J.shape[0] == 0  # no constraint rows: the solver is skipped
     assert int(d._impl.ncon) == 0
+
+
+def test_the_step_and_its_gradient_call_no_linear_algebra_library(stiff):
+    # jacobian="sparse": MJX factorises the mass matrix (and the implicit damping's M + h D) with its own
+    # elementwise LDL instead of Cholesky custom calls (LAPACK here, cuSOLVER/cuBLAS on a GPU), which XLA
+    # cannot fuse with the rest of the step (docs/mjx_organism.md, "The mass matrix through MJX's sparse path")
+    m = mujoco.MjModel.from_xml_path(str(MODEL_PATH))
+    assert m.opt.jacobian == mujoco.mjtJacobian.mjJAC_SPARSE
+    state = stiff.init(jnp.array([0.3, -0.2]))
+
+    def loss(action):
+        s = stiff.step(state, action)
+        return jnp.sum(s.qpos ** 2) + jnp.sum(s.qvel ** 2)
+
+    hlo = jax.jit(jax.value_and_grad(loss)).lower(jnp.array([0.5, -1.0])).compile().as_text()
+    targets = re.findall(r'custom_call_target="([^"]+)"', hlo)
+    # the dense path's calls: LAPACK's spotrf/strsm here (cuSOLVER's potrf and cuBLAS's trsm on a GPU)
+    assert not [t for t in targets if re.search(r"lapack|potrf|trsm|solver|cublas", t, re.I)], targets
 
 
 def test_scene_model_places_food_and_trail_without_touching_the_physics(stiff):
