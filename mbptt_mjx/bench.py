@@ -279,7 +279,11 @@ def time_to_target(target: float, body: str, max_seconds: float, overrides: dict
                 marks["unix"] = time.time()
         return time.perf_counter() - t0 > max_seconds
 
-    fit(train, [seed], progress=False, hooks=[watch, stop_at(target)], precompile=True)
+    from mbptt_mjx.learn import programs
+
+    stored = programs.entries()  # the traced programs on disk at the start (0: the store is off or empty)
+    fit(train, [seed], progress=False, hooks=[watch, stop_at(target)], precompile=True,
+        program_key={"experiment": "organism", "config": exp.to_json()})
     return {"body": body, "target": target, "seed": seed, "device": device_name(), "overrides": overrides,
             # the defaults changed over time (Adam, then muon; 300 x 10,000, then 200 x 24,000): say which ran
             "optimizer": cfg.optimizer, "batch_size": cfg.batch_size, "iterations": cfg.iterations,
@@ -290,14 +294,16 @@ def time_to_target(target: float, body: str, max_seconds: float, overrides: dict
             "best_validation": best["value"], "best_at_iteration": best["iteration"],
             "last_iteration": best.get("last_iteration"),
             "validation_episodes": cfg.val_episodes, "eval_every": cfg.eval_every,
+            "program_store": None if programs.folder() is None else {"entries_at_start": stored},
             "load_average_1min": os.getloadavg()[0]}  # a shared machine: other jobs slow it
 
 
 # Environment variables that change a GPU process's start-up: XLA_PYTHON_CLIENT_PREALLOCATE=false
 # skips reserving most of the card's memory at the first operation (about 1 s on one H100,
-# docs/organism.md), the others change what is compiled and how it is loaded.
+# docs/organism.md), the others change what is compiled and how it is loaded (MBPTT_PROGRAM_CACHE=off:
+# without the store of traced programs, mbptt_mjx.learn.programs).
 XLA_ENVIRONMENT = ("XLA_PYTHON_CLIENT_PREALLOCATE", "XLA_PYTHON_CLIENT_MEM_FRACTION", "XLA_FLAGS",
-                   "CUDA_MODULE_LOADING", "JAX_PLATFORMS")
+                   "CUDA_MODULE_LOADING", "JAX_PLATFORMS", "MBPTT_PROGRAM_CACHE")
 
 
 def time_to_target_process(target: float, body: str, max_seconds: float, overrides: dict | None = None,

@@ -13,6 +13,10 @@ or variable) turns it off. JAX keys every entry by the program, the JAX and
 XLA versions and the device, so a stale entry is never loaded; deleting the
 folder is always safe. The library itself never turns the cache on: the CLI
 and the benchmarks do, through :func:`enable`.
+
+Beside it, in ``<folder>/programs``, the training loop keeps its traced programs
+(:mod:`mbptt_mjx.learn.programs`): the compilation cache skips XLA's compile, that
+store the tracing before it (seconds through `mjx.step`).
 """
 
 from __future__ import annotations

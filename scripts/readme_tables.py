@@ -216,7 +216,13 @@ def time_to_target_table() -> str:
                 "bench/organism_fast/sparse_mjx/call2_h200/mjx_sparse_s1.json",
                 "bench/organism_fast/sparse_mjx/call2_h200/mjx_sparse_s0.json",
                 "bench/organism_fast/sparse_mjx/call3_h100/mjx_dense_s0.json",
-                "bench/organism_fast/sparse_mjx/call3_h100/mjx_sparse_s0.json"):
+                "bench/organism_fast/sparse_mjx/call3_h100/mjx_sparse_s0.json",
+                # the store of traced programs on and off, one H200 and one H100 (docs/organism.md, "Traced
+                # programs on disk")
+                *(f"bench/organism_fast/programs/call1_h200/{b}_{s}_s{k}.json" for b in ("mjx", "a64")
+                  for k in range(3) for s in ("on", "off") if (b, s, k) != ("a64", "off", 2)),
+                *(f"bench/organism_fast/programs/call2_h100/{b}_{s}_s{k}.json" for b in ("mjx", "a64")
+                  for k in range(3) for s in ("on", "off") if s == "on" or k == 0)):
         runs += [(r, rel) for r in _load(rel)["time_to_target"]]
     for r, rel in runs:
         o = r.get("overrides") or {}
@@ -231,6 +237,8 @@ def time_to_target_table() -> str:
             note += f"; compile cache {r['compile_cache']}"
         for k, v in (r.get("xla_environment") or {}).items():  # set for the process: part of what ran
             note += f"; {k}={v}"
+        if r.get("program_store") is not None:  # mbptt_mjx.learn.programs (rows since 2026-12-25)
+            note += f"; store of traced programs on, {r['program_store']['entries_at_start']} kept at the start"
         if r.get("process_seconds") and "from process launch" not in note and "process's start" not in note:
             note += f"; {r['process_seconds']:.1f} s from process launch"
         lines.append(f"| {r['body']} | {r['target']} | {machine(r['device'])} | "

@@ -29,6 +29,12 @@ if "MBPTT_COMPILE_CACHE" not in os.environ:
     os.environ["MBPTT_COMPILE_CACHE"] = tempfile.mkdtemp(prefix="mbptt_mjx_test_cache_")
     atexit.register(shutil.rmtree, os.environ["MBPTT_COMPILE_CACHE"], ignore_errors=True)
 
+# The store of traced programs (mbptt_mjx.learn.programs) keys a program by the experiment's
+# configuration, not by the code a test may have patched in (a poisoned env, a stand-in body): a
+# program traced by one test could answer another's. It is off in the suite (tests of it turn it
+# on for themselves); set MBPTT_PROGRAM_CACHE before pytest starts to choose otherwise.
+os.environ.setdefault("MBPTT_PROGRAM_CACHE", "off")
+
 if importlib.util.find_spec("jax") is not None:
     import pytest
 

@@ -47,8 +47,8 @@ def test_enable_keeps_even_a_tiny_program_and_off_keeps_none(tmp_path):
     assert jax.config.jax_compilation_cache_dir is None
 
 
-def _train(out: Path, cache: str) -> dict:
-    env = dict(os.environ, PYTHONPATH=str(REPO), JAX_PLATFORMS="cpu")
+def _train(out: Path, cache: str, programs: str = "off") -> dict:
+    env = dict(os.environ, PYTHONPATH=str(REPO), JAX_PLATFORMS="cpu", MBPTT_PROGRAM_CACHE=programs)
     env.pop(compile_cache.ENV, None)
     r = subprocess.run([sys.executable, "-m", "mbptt_mjx.cli", *FAST, "--out", str(out), "--compile-cache", cache],
                        capture_output=True, text=True, env=env, cwd=REPO, timeout=600)
@@ -56,17 +56,29 @@ def _train(out: Path, cache: str) -> dict:
     return json.loads(r.stdout)
 
 
-def test_a_second_run_loads_every_program_from_the_cache_and_trains_the_same(tmp_path):
+def _kept(folder: Path) -> dict[str, int]:
+    """Every file under `folder` (the compiled programs, and the traced ones in programs/) with its
+    modification time: a file written again would show a newer one."""
+    return {str(p.relative_to(folder)): p.stat().st_mtime_ns for p in folder.rglob("*") if p.is_file()}
+
+
+@pytest.mark.parametrize("programs", ["off", "on"])
+def test_a_second_run_loads_every_program_from_the_cache_and_trains_the_same(tmp_path, programs):
+    """With the store of traced programs on (the CLI's default) as well, which keeps the training
+    chunk and the validation and monitor passes traced (mbptt_mjx.learn.programs)."""
     cache = tmp_path / "cache"
-    first = _train(tmp_path / "a", str(cache))
-    entries = sorted(p.name for p in cache.iterdir())
-    assert len(entries) >= 5  # set-up, training chunk, validation, monitor pass, ...
-    second = _train(tmp_path / "b", str(cache))
-    assert sorted(p.name for p in cache.iterdir()) == entries, "every program was found: none compiled again"
+    first = _train(tmp_path / "a", str(cache), programs)
+    entries = _kept(cache)
+    assert compile_cache.entries(cache) >= 5  # set-up, training chunk, validation, monitor pass, ...
+    traced = sorted(k for k in entries if k.startswith("programs/"))
+    assert [k.split("-")[0] for k in traced] == ([] if programs == "off" else
+                                                 ["programs/chunk2", "programs/evaluate2000", "programs/evaluate8"])
+    second = _train(tmp_path / "b", str(cache), programs)
+    assert _kept(cache) == entries, "every program was found: none compiled or traced again"
     assert second["per_seed_final_validation_reward"] == first["per_seed_final_validation_reward"]
-    off = _train(tmp_path / "c", "off")
+    off = _train(tmp_path / "c", "off", programs)
     assert off["per_seed_final_validation_reward"] == first["per_seed_final_validation_reward"]
-    assert sorted(p.name for p in cache.iterdir()) == entries
+    assert _kept(cache) == entries
 
 
 def test_an_unusable_cache_folder_is_one_clear_error(tmp_path, capsys):

@@ -7,7 +7,9 @@ import numpy as np
 import pytest
 
 from mbptt_mjx import checkpoint as ckpt
+from mbptt_mjx import compile_cache
 from mbptt_mjx.experiments.organism import OrganismConfig, make_env
+from mbptt_mjx.learn import programs
 from mbptt_mjx.learn.fit import fit
 from mbptt_mjx.learn.train import TrainConfig, make_train
 from mbptt_mjx.tasks.organism import OrganismTaskConfig
@@ -152,6 +154,34 @@ def test_a_precompiled_fit_trains_exactly_as_a_plain_one(guarded_run):
     ts2, hist2 = fit(trainer, [0, 1], progress=False, precompile=True)
     assert _same(ts2.params, ts.params)
     assert hist2.validation_reward == hist.validation_reward and hist2.rollbacks == hist.rollbacks
+
+
+def test_a_fit_through_the_store_of_traced_programs_trains_exactly_as_a_plain_one_and_loads_them_next_time(
+        guarded_run, tmp_path, monkeypatch):
+    """With a `program_key` and the compilation cache on, the first run exports its first chunk and its
+    validation and monitor passes, the next loads all three instead of tracing them (with and without
+    the ahead-of-time threads), and both train bit for bit as a plain `fit`; without a key the store
+    is not asked."""
+    trainer, ts, hist, _ = guarded_run
+    monkeypatch.setenv(programs.ENV, "on")
+    compile_cache.enable(tmp_path / "cc")  # conftest's fixture gives the suite's cache back after the test
+    seen, real = [], programs.compiled
+
+    def spy(*args, **kwargs):
+        fn, loaded = real(*args, **kwargs)
+        seen.append((args[3], loaded))
+        return fn, loaded
+
+    monkeypatch.setattr(programs, "compiled", spy)
+    for precompile in (False, True):
+        ts2, hist2 = fit(trainer, [0, 1], progress=False, precompile=precompile, program_key={"test": "guarded"})
+        assert _same(ts2.params, ts.params)
+        assert hist2.validation_reward == hist.validation_reward and hist2.rollbacks == hist.rollbacks
+    assert sorted(seen) == [(f"{name}", loaded) for name in (f"chunk{CHUNK}", "evaluate32", "evaluate64")
+                            for loaded in (False, True)]
+    assert programs.entries() == 3
+    fit(trainer, [0, 1], progress=False)
+    assert len(seen) == 6
 
 
 def test_a_warm_start_is_the_guards_first_best_state(guarded_run):

@@ -56,8 +56,11 @@ def add_train_options(p: argparse.ArgumentParser, *, default_out: str) -> None:
                    help="compile the first chunk and the validation pass ahead of time on background threads "
                         "(can shorten a GPU run's start-up; on a 2-core CPU it does not pay)")
     g.add_argument("--compile-cache", metavar="DIR",
-                   help="keep compiled programs in DIR between runs (JAX's persistent compilation cache; "
-                        "'off': none; default: $MBPTT_COMPILE_CACHE, else ~/.cache/mbptt_mjx/jax)")
+                   help="keep compiled programs in DIR between runs (JAX's persistent compilation cache), and "
+                        "the traced training and validation programs in DIR/programs, so that a second run of "
+                        "the same settings neither compiles nor traces them again ('off': neither; "
+                        "MBPTT_PROGRAM_CACHE=off: no traced programs; default: $MBPTT_COMPILE_CACHE, else "
+                        "~/.cache/mbptt_mjx/jax)")
     g.add_argument("--json", action="store_true", help="print the final metrics as one JSON object on stdout")
 
 
@@ -313,7 +316,9 @@ def fit_run(train: Any, seeds: list[int], out_dir: Path, meta: dict, *, resume: 
 
     try:
         ts, hist = fit(train, seeds, out_dir=out_dir, meta=meta, resume=resume, progress=progress, hooks=[write],
-                       precompile=precompile, start_params=start)
+                       precompile=precompile, start_params=start,
+                       # what the env is (the experiment and its configuration): the traced programs' key
+                       program_key={k: meta.get(k) for k in ("experiment", "config")})
         metrics = dict(metrics_from_history(hist), **meta)
         if extra_metrics is not None:
             metrics.update(extra_metrics())

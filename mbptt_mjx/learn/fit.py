@@ -22,6 +22,7 @@ import numpy as np
 
 from mbptt_mjx import checkpoint as ckpt
 from mbptt_mjx.env import State
+from mbptt_mjx.learn import programs
 from mbptt_mjx.learn.train import GuardState, Train, TrainState, guard_init, guard_update, start_from
 
 Hook = Callable[[int, TrainState, "History"], "bool | None"]  # True: stop after this chunk
@@ -93,6 +94,7 @@ def fit(
     progress: bool = True,
     precompile: bool = False,
     start_params: Any = None,
+    program_key: Any = None,
 ) -> tuple[TrainState, History]:
     """Train all `seeds` for cfg.iterations; checkpoint every chunk into `out_dir`.
 
@@ -110,13 +112,19 @@ def fit(
     not pay (`assets/bench/startup_cpu.json`: the analytic body's first chunk
     0.3-0.6 s slower with it, the MJX body's 1.6-4.4 s faster in two of three
     pairs and slower in the third).
+    `program_key` (opt-in; JSON-able: what the env is, e.g. the experiment's configuration, which
+    `train` cannot say itself): with it, and JAX's persistent compilation cache on, the first
+    chunk's and the validation passes' programs are kept traced on disk
+    (:mod:`mbptt_mjx.learn.programs`), and a later run with the same key, settings, code and
+    versions loads them instead of tracing them again (seconds through `mjx.step`).
     """
     cfg = train.cfg
     path, skipped = None, []
     if resume and out_dir is not None and ckpt.list_checkpoints(out_dir):
         path, skipped = ckpt.latest_intact(out_dir)  # newer corrupt ones are set aside as *.corrupt below
-    pre = (_Precompiled(train, len(seeds))
-           if precompile and path is None and train.mesh.devices.size == 1 else None)
+    store = program_key is not None and programs.folder() is not None
+    pre = (_Precompiled(train, len(seeds), program_key if store else None, background=precompile)
+           if (precompile or store) and path is None and train.mesh.devices.size == 1 else None)
     ts, hist, it, arrays, info = train.init(seeds), History(), 0, {}, {}
     if start_params is not None and path is None:
         ts = start_from(train.optimizer, ts, start_params)
@@ -195,40 +203,72 @@ def save_checkpoint(out_dir: str | Path, ts: TrainState, guard: GuardState | Non
 
 class _Precompiled:
     """The first training chunk and the validation (and monitor) passes of a fresh
-    `fit`, compiled ahead of time on background threads from abstract shapes.
-    XLA releases the GIL while it compiles, so this overlaps with the seeds'
-    initialisation, the drawing of the validation sets and each other (on the
-    MJX body on a GPU that is seconds of start-up), and the executables run
-    without any tracing later. A compile that fails here is not raised: the
-    plain jitted function then compiles again and raises it where it belongs."""
+    `fit`, compiled from abstract shapes: ahead of time on background threads
+    (`background`: XLA releases the GIL while it compiles, so this overlaps with the
+    seeds' initialisation, the drawing of the validation sets and each other; on the MJX
+    body on a GPU that is seconds of start-up), else at their first call; the executables
+    then run without any tracing. With `program_key`, through the store of traced programs
+    (:mod:`mbptt_mjx.learn.programs`), keyed by it and the trainer's settings. A compile
+    that fails here is not raised: the plain jitted function then compiles again and
+    raises it where it belongs (a failure of the store alone is warned about)."""
 
-    def __init__(self, train: Train, n_seeds: int):
+    def __init__(self, train: Train, n_seeds: int, program_key: Any = None, background: bool = True):
         from concurrent.futures import ThreadPoolExecutor
 
         cfg = train.cfg
         self.train, self.n = train, min(cfg.eval_every, cfg.iterations)
         ts = jax.eval_shape(lambda: jax.vmap(train.init_one)(jax.random.split(jax.random.key(0), n_seeds)))
+        key = None if program_key is None else {
+            "caller": program_key, "train": dataclasses.asdict(cfg), "actor": dataclasses.asdict(train.actor),
+            "horizon": train.horizon}
+
+        def build(name: str, lower: Callable[[], Any], fn: Callable, args: tuple, out_like: Any):
+            """`lower()` compiled; with a key, `fn(*args)` through the store instead."""
+            def compile_it():
+                if key is not None:
+                    try:
+                        return programs.compiled(fn, args, jax.tree_util.tree_structure(out_like), name, key)[0]
+                    except Exception as e:  # noqa: BLE001 - the store failed: compile as without it
+                        import warnings
+
+                        warnings.warn(f"the store of traced programs could not keep {name!r} "
+                                      f"({type(e).__name__}: {e}); compiling it without the store", stacklevel=2)
+                return lower().compile()
+            return compile_it
+
+        n = self.n
+        self._todo = {"chunk": build(f"chunk{n}", lambda: train.chunk.lower(ts, n), lambda t: train.chunk(t, n),
+                                     (ts,), (ts, 0.0))}
         sizes = {cfg.val_episodes} | ({cfg.monitor_episodes} if cfg.rollback is not None else set())
-        pool = ThreadPoolExecutor(max_workers=1 + len(sizes), thread_name_prefix="precompile")
-        self._chunk = pool.submit(lambda: train.chunk.lower(ts, self.n).compile())
-        self._eval = {}
         for size in sizes:  # the pass depends on the set's size only, not on its seed
             states = jax.eval_shape(lambda size=size: train.draw(jax.random.key(0), size))
-            self._eval[size] = pool.submit(lambda states=states: train.evaluate.lower(ts.params, states).compile())
-        pool.shutdown(wait=False)
+            self._todo[size] = build(f"evaluate{size}", lambda states=states: train.evaluate.lower(ts.params, states),
+                                     train.evaluate, (ts.params, states), (0.0, 0.0))
+        self._futures, self._done = None, {}
+        if background:
+            pool = ThreadPoolExecutor(max_workers=len(self._todo), thread_name_prefix="precompile")
+            self._futures = {k: pool.submit(f) for k, f in self._todo.items()}
+            pool.shutdown(wait=False)
 
-    @staticmethod
-    def _get(future):
-        try:
-            return future.result()
-        except Exception:  # noqa: BLE001 - fall back to the jitted function
-            return None
+    def _get(self, k):
+        """The executable `k` ("chunk" or a validation set's size), or None (then the jitted function runs)."""
+        if self._futures is not None:
+            try:
+                return self._futures[k].result()
+            except Exception:  # noqa: BLE001 - fall back to the jitted function
+                return None
+        if k not in self._done:  # built at its first use
+            try:
+                self._done[k] = self._todo[k]()
+            except Exception:  # noqa: BLE001
+                self._done[k] = None
+        return self._done[k]
 
     def chunk(self, ts: TrainState, n: int):
-        exe = self._get(self._chunk) if n == self.n else None
+        exe = self._get("chunk") if n == self.n else None
         return exe(ts) if exe is not None else self.train.chunk(ts, n)
 
     def evaluate(self, params: Any, states: State):
         n = int(jax.tree_util.tree_leaves(states)[0].shape[0])
-        exe = self._get(self._eval[n]) if n in self._eval else None
+        exe = self._get(n) if n in self._todo else None
         return exe(params, states) if exe is not None else self.train.evaluate(params, states)
