@@ -1,4 +1,5 @@
-# The first device call of 2026-12-25's second session, on one H100 (the card the targets name): time to
+# The first device call of 2026-12-25's second session (asked for an H100, the card the targets name; none
+# was to be had, and the request with no card named got an H200, call1_h200/card.txt): time to
 # target with the store of traced programs (mbptt_mjx.learn.programs) on and off, in one call, each seed's
 # rows one after the other. Everything is packed into $OUT/call1.tgz after every step (the device tool
 # returns at most 8 files).
