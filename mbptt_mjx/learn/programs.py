@@ -3,9 +3,9 @@
 JAX's persistent compilation cache (:mod:`mbptt_mjx.compile_cache`) skips XLA's compile in a
 second run of the same shapes, but not the Python tracing and lowering that come before it,
 which JAX needs to compute the cache's key. Through `mjx.step` that tracing is a large part of a
-warm start (most of it for the MJX bicycle): on the 2-core CPU 3.7-5.1 s for the MJX organism's training chunk and its validation pass,
-against 0.4-0.7 s to load the same two programs from here (docs/organism.md, "Traced programs
-on disk"). This store keeps each program as serialized StableHLO (`jax.export`) under
+warm start (most of it for the MJX bicycle): on the 2-core CPU 3.7-5.1 s for the MJX organism's
+training chunk and its validation pass, against 0.4-0.7 s to load the same two programs from here
+(docs/organism.md, "Traced programs on disk"). This store keeps each program as serialized StableHLO (`jax.export`) under
 ``<compilation cache>/programs``; a later run with the same key deserializes it and compiles it,
 which the compilation cache then answers.
 
