@@ -177,7 +177,7 @@ def test_a_fit_through_the_store_of_traced_programs_trains_exactly_as_a_plain_on
         ts2, hist2 = fit(trainer, [0, 1], progress=False, precompile=precompile, program_key={"test": "guarded"})
         assert _same(ts2.params, ts.params)
         assert hist2.validation_reward == hist.validation_reward and hist2.rollbacks == hist.rollbacks
-    assert sorted(seen) == [(f"{name}", loaded) for name in (f"chunk{CHUNK}", "evaluate32", "evaluate64")
+    assert sorted(seen) == [(name, loaded) for name in (f"chunk{CHUNK}", "evaluate32", "evaluate64")
                             for loaded in (False, True)]
     assert programs.entries() == 3
     fit(trainer, [0, 1], progress=False)

@@ -41,7 +41,6 @@ from __future__ import annotations
 import dataclasses
 import functools
 import os
-import platform
 import sys
 import time
 from typing import Any, Callable, Sequence
@@ -248,16 +247,10 @@ def machine() -> dict[str, Any]:
     return {**cpu, "device": device, "jax_devices": jax.device_count()}
 
 
-def versions() -> dict[str, str]:
-    from importlib import metadata
+def versions() -> dict[str, str | None]:
+    from mbptt_mjx.learn.programs import package_versions
 
-    out = {"python": platform.python_version()}
-    for name in ("jax", "jaxlib", "mujoco", "mujoco-mjx", "brax", "flax", "optax", "numpy"):
-        try:
-            out[name] = metadata.version(name)
-        except metadata.PackageNotFoundError:
-            out[name] = None
-    return out
+    return package_versions(("jax", "jaxlib", "mujoco", "mujoco-mjx", "brax", "flax", "optax", "numpy"))
 
 
 def run_compare(cfg: BraxCompareConfig, learners: Sequence[str] = COMPARE_LEARNERS,

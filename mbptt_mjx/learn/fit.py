@@ -122,9 +122,9 @@ def fit(
     path, skipped = None, []
     if resume and out_dir is not None and ckpt.list_checkpoints(out_dir):
         path, skipped = ckpt.latest_intact(out_dir)  # newer corrupt ones are set aside as *.corrupt below
-    store = program_key is not None and programs.folder() is not None
-    pre = (_Precompiled(train, len(seeds), program_key if store else None, background=precompile)
-           if (precompile or store) and path is None and train.mesh.devices.size == 1 else None)
+    store = None if program_key is None else programs.folder()  # None: no store for this run
+    pre = (_Precompiled(train, len(seeds), program_key, store, background=precompile)
+           if (precompile or store is not None) and path is None and train.mesh.devices.size == 1 else None)
     ts, hist, it, arrays, info = train.init(seeds), History(), 0, {}, {}
     if start_params is not None and path is None:
         ts = start_from(train.optimizer, ts, start_params)
@@ -207,18 +207,19 @@ class _Precompiled:
     (`background`: XLA releases the GIL while it compiles, so this overlaps with the
     seeds' initialisation, the drawing of the validation sets and each other; on the MJX
     body on a GPU that is seconds of start-up), else at their first call; the executables
-    then run without any tracing. With `program_key`, through the store of traced programs
-    (:mod:`mbptt_mjx.learn.programs`), keyed by it and the trainer's settings. A compile
+    then run without any tracing. With a `store` folder, through the store of traced programs
+    (:mod:`mbptt_mjx.learn.programs`) there, keyed by `program_key` and the trainer's settings. A compile
     that fails here is not raised: the plain jitted function then compiles again and
     raises it where it belongs (a failure of the store alone is warned about)."""
 
-    def __init__(self, train: Train, n_seeds: int, program_key: Any = None, background: bool = True):
+    def __init__(self, train: Train, n_seeds: int, program_key: Any = None, store: Path | None = None,
+                 background: bool = True):
         from concurrent.futures import ThreadPoolExecutor
 
         cfg = train.cfg
         self.train, self.n = train, min(cfg.eval_every, cfg.iterations)
         ts = jax.eval_shape(lambda: jax.vmap(train.init_one)(jax.random.split(jax.random.key(0), n_seeds)))
-        key = None if program_key is None else {
+        key = None if store is None else {
             "caller": program_key, "train": dataclasses.asdict(cfg), "actor": dataclasses.asdict(train.actor),
             "horizon": train.horizon}
 
@@ -227,7 +228,8 @@ class _Precompiled:
             def compile_it():
                 if key is not None:
                     try:
-                        return programs.compiled(fn, args, jax.tree_util.tree_structure(out_like), name, key)[0]
+                        return programs.compiled(fn, args, jax.tree_util.tree_structure(out_like), name, key,
+                                                 store)[0]
                     except Exception as e:  # noqa: BLE001 - the store failed: compile as without it
                         import warnings
 

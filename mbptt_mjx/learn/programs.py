@@ -26,12 +26,14 @@ import functools
 import hashlib
 import json
 import os
+import platform
 import sys
-import tempfile
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any, Callable, Sequence
 
 import jax
+
+from mbptt_mjx import checkpoint as ckpt
 
 ENV = "MBPTT_PROGRAM_CACHE"
 SUFFIX = ".jaxexport"
@@ -66,11 +68,12 @@ def source_digest() -> str:
     return h.hexdigest()
 
 
-def _versions() -> dict[str, str | None]:
+def package_versions(names: Sequence[str]) -> dict[str, str | None]:
+    """Python's version and each installed distribution's in `names` (None: not installed)."""
     from importlib import metadata
 
-    out: dict[str, str | None] = {"python": sys.version}
-    for name in VERSIONED:
+    out: dict[str, str | None] = {"python": platform.python_version()}
+    for name in names:
         try:
             out[name] = metadata.version(name)
         except metadata.PackageNotFoundError:
@@ -85,7 +88,7 @@ def program_digest(name: str, key: Any, specs: list[jax.ShapeDtypeStruct], in_tr
     whole = {
         "name": name, "key": key, "in_tree": str(in_tree),
         "args": [[list(s.shape), str(s.dtype)] for s in specs],
-        "source": source_digest(), "versions": _versions(),
+        "source": source_digest(), "versions": package_versions(VERSIONED),
         "config": {k: str(getattr(jax.config, k, None)) for k in TRACING_CONFIG},
         "backend": jax.default_backend(), "devices": [len(devices), devices[0].device_kind],
     }
@@ -99,19 +102,6 @@ def _read(path: Path):
         return export.deserialize(bytearray(path.read_bytes()))
     except Exception:  # noqa: BLE001 - unreadable, truncated or from another format: trace again
         return None
-
-
-def _write(path: Path, data: bytes) -> None:
-    """Atomically (a temporary file in the same folder, then a rename): a crash leaves no half file."""
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fd, tmp = tempfile.mkstemp(dir=path.parent, prefix=path.name + ".", suffix=".tmp")
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
 
 
 def compiled(fn: Callable, args: tuple, out_tree: Any, name: str, key: Any,
@@ -140,7 +130,7 @@ def compiled(fn: Callable, args: tuple, out_tree: Any, name: str, key: Any,
 
         exported = export.export(jax.jit(flat))(*specs)
         if path is not None:
-            _write(path, bytes(exported.serialize()))
+            ckpt.atomic_write_bytes(path, bytes(exported.serialize()))  # a crash leaves no half file
     exe = jax.jit(exported.call).lower(*specs).compile()
 
     def call(*a):
