@@ -50,11 +50,75 @@ def test_eval_prints_one_json_object_and_accepts_folder_or_file(trained, capsys)
     assert r["episodes"] == 50 and len(r["per_seed"]) == 2
     assert r["mean_reward"] == pytest.approx(sum(r["per_seed"]) / 2)
     assert 0 < r["stderr"] < 2
+    # fixed food lies at z = 0: no height to take out, the adjusted keys are the sample's own
+    assert r["food_height_return_mean"] == 0.0
+    assert r["mean_reward_height_adjusted"] == r["mean_reward"] and r["per_seed_height_adjusted"] == r["per_seed"]
     code, out2, _ = run_cli(["organism", "eval", str(trained / "checkpoints" / "ckpt_00000040.npz"),
                              "--episodes", "50", "--seed", "3", "--json"], capsys)
     assert json.loads(out2)["mean_reward"] == r["mean_reward"]  # same sample, same checkpoint
     code, out3, _ = run_cli(["organism", "eval", str(trained), "--episodes", "50", "--seed", "4", "--json"], capsys)
     assert json.loads(out3)["mean_reward"] != r["mean_reward"]  # a fresh sample
+
+
+def test_eval_takes_the_samples_pile_heights_out_of_the_adjusted_mean():
+    """Catches `_height_adjusted` keys that subtract the wrong offset, or none: on POE they are
+    the sample's own per-seed means less horizon x the drawn piles' mean height (recomputed here
+    from the draw), and, the heights being most of an episode's spread, their standard errors
+    are smaller than the sample's."""
+    import jax
+
+    from mbptt_mjx.commands.organism import evaluate
+    from mbptt_mjx.experiments.organism import OrganismConfig, make_env
+    from mbptt_mjx.learn.train import TrainConfig, make_train
+    from mbptt_mjx.policy import ActorConfig
+    from mbptt_mjx.tasks.organism import OrganismTaskConfig
+
+    env = make_env(OrganismConfig(task=OrganismTaskConfig(horizon=10), memory_nodes=3))
+    train = make_train(env, ActorConfig(hidden=(8,)), TrainConfig(batch_size=8, val_episodes=16))
+    r = evaluate(train, train.init([0, 1]), episodes=500, seed=7)
+    z = np.asarray(train.draw(jax.random.key(7), 500).task.z)
+    assert r["food_height_return_mean"] == pytest.approx(10 * z.mean(), rel=1e-5)
+    assert abs(r["food_height_return_mean"]) > 0.01  # this sample's piles do sit off their mean height
+    np.testing.assert_allclose(r["per_seed_height_adjusted"], np.asarray(r["per_seed"]) - 10 * z.mean(),
+                               rtol=0, atol=1e-5)
+    assert r["mean_reward_height_adjusted"] == pytest.approx(r["mean_reward"] - 10 * z.mean(), abs=1e-5)
+    assert r["stderr_height_adjusted"] < 0.7 * r["stderr"], (r["stderr_height_adjusted"], r["stderr"])
+    assert all(a < b for a, b in zip(r["per_seed_stderr_height_adjusted"], r["per_seed_stderr"]))
+
+
+def test_the_height_script_gives_committed_evaluations_the_evals_own_adjusted_numbers(tmp_path):
+    """Catches a script that redraws another sample than the eval drew (another key split, the body's
+    or memory's draws mixed in) or subtracts another offset: fed an eval's output as a committed
+    sweep entry, it returns the eval's own `_height_adjusted` numbers, for an actor with another memory
+    than the one it redraws with; a record of another horizon is skipped, saying why; its table and
+    JSON name every record."""
+    from script_loader import load_script
+
+    from mbptt_mjx.commands.organism import evaluate
+    from mbptt_mjx.experiments.organism import OrganismConfig, make_env
+    from mbptt_mjx.learn.train import TrainConfig, make_train
+    from mbptt_mjx.policy import ActorConfig
+    from mbptt_mjx.tasks.organism import OrganismTaskConfig
+
+    script = load_script("organism_height_adjusted")
+    train = make_train(make_env(OrganismConfig(memory_nodes=2)), ActorConfig(hidden=(4,)),
+                       TrainConfig(batch_size=8, val_episodes=16))
+    ev = evaluate(train, train.init([0, 1]), episodes=300, seed=9)
+    got = script.adjust(ev)
+    assert got["mean_reward_height_adjusted"] == pytest.approx(ev["mean_reward_height_adjusted"], abs=1e-5)
+    assert got["lowest_seed_height_adjusted"] == pytest.approx(min(ev["per_seed_height_adjusted"]), abs=1e-5)
+    assert got["food_height_return_mean"] == pytest.approx(ev["food_height_return_mean"], abs=1e-6)
+    short = make_train(make_env(OrganismConfig(task=OrganismTaskConfig(horizon=10), memory_nodes=2)),
+                       ActorConfig(hidden=(4,)), TrainConfig(batch_size=8, val_episodes=16))
+    other = evaluate(short, short.init([0]), episodes=300, seed=9)
+    assert "another task law or horizon" in script.adjust(other)["skipped"]
+    sweep = tmp_path / "sweep.json"
+    sweep.write_text(json.dumps([{"name": "a", "fresh_eval_300_seed9": ev}, {"name": "b", "fresh_eval_300_seed9": other}]))
+    out = tmp_path / "adjusted.json"
+    assert script.main([str(sweep), "--out", str(out)]) == 0
+    written = json.loads(out.read_text())
+    assert [r["entry"] for r in written["rows"]] == ["a", "b"] and "skipped" in written["rows"][1]
+    assert written["samples"]["300_seed9"]["food_height_return_mean"] == pytest.approx(ev["food_height_return_mean"])
 
 
 def test_resume_extends_a_run_like_an_uninterrupted_one(tmp_path, capsys):

@@ -160,3 +160,36 @@ def test_a_blind_organism_observes_an_empty_vector():
         assert obs.shape == (0,) and obs.dtype == s.body.dtype
     single = env.reset_to(jnp.zeros(2, jnp.float32), Food(jnp.zeros(2, jnp.float32), jnp.zeros((), jnp.float32)))
     assert single.obs.shape == (0,) and single.obs.dtype == jnp.float32  # the position's dtype, not the default
+
+
+def test_the_piles_height_adds_horizon_times_z_to_every_return_whatever_the_organism_does():
+    """Catches a height offset that is not what `food_height_returns` says (the eval's
+    `_height_adjusted` keys subtract it): the same open-loop actions on the same piles,
+    raised to their drawn heights and lowered to z = 0, return exactly horizon x z more
+    (per episode, to float32 rounding of a 30-term sum), on the trainer's memory-wrapped
+    env too; the fixed task's piles add nothing."""
+    from mbptt_mjx.env import replace
+    from mbptt_mjx.tasks.organism import food_height_returns
+
+    env = make_env(OrganismConfig())  # memory-wrapped, as the trainer and the eval see it
+    n = 256
+    states = jax.vmap(env.reset)(jax.random.split(jax.random.key(3), n))
+    flat = replace(states, task=Food(states.task.xy, jnp.zeros_like(states.task.z)))
+    actions = jax.random.normal(jax.random.key(4), (env.horizon, n, env.action_size))
+
+    def ride(s0):
+        def step(s, a):
+            s = jax.vmap(env.step)(s, a)
+            return s, s.reward
+
+        return jax.lax.scan(step, s0, actions)[1].sum(axis=0)
+
+    ride = jax.jit(ride)
+    raised, lowered = np.asarray(ride(states)), np.asarray(ride(flat))
+    height = np.asarray(food_height_returns(env, states))
+    np.testing.assert_allclose(height, 30 * np.asarray(states.task.z), rtol=1e-6)
+    assert np.abs(height).max() > 10  # the heights do move the returns: up to 15
+    np.testing.assert_allclose(raised - lowered, height, rtol=0, atol=2e-5)
+    fixed = make_env(OrganismConfig(task=OrganismTaskConfig(task="fixed")))
+    fixed_states = jax.vmap(fixed.reset)(jax.random.split(jax.random.key(5), 8))
+    np.testing.assert_array_equal(np.asarray(food_height_returns(fixed, fixed_states)), 0.0)

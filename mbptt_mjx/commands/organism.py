@@ -39,7 +39,11 @@ def register(sub: argparse._SubParsersAction) -> None:
     t.set_defaults(func=cmd_train)
 
     e = osub.add_parser("eval", help="evaluate a checkpoint on a fresh sample of episodes",
-                        description="Evaluate every seed of a checkpoint on N fresh episodes drawn from --seed.",
+                        description="Evaluate every seed of a checkpoint on N fresh episodes drawn from --seed. "
+                        "Beside the sample's mean return it reports the mean without what the piles' "
+                        "heights add to every policy's return (horizon x z per episode, expectation 0): "
+                        "the keys ending in _height_adjusted, an estimate of the expected return with "
+                        "less of the sample's luck in it.",
                         formatter_class=common.HelpFormatter)
     e.add_argument("checkpoint", help="checkpoint file, or run folder (its newest intact checkpoint)")
     e.add_argument("--episodes", type=common.episodes_type(1_000_000), default=10_000,
@@ -126,22 +130,32 @@ def evaluate(train, ts, episodes: int, seed: int) -> dict:
     import jax
     import numpy as np
 
-    from mbptt_mjx.tasks.organism import omniscient_returns
+    from mbptt_mjx.tasks.organism import food_height_returns, omniscient_returns
 
     states = train.draw(jax.random.key(seed), episodes)
     rets = np.asarray(jax.jit(jax.vmap(lambda p: train.returns(p, states)[0]))(ts.params))  # (K, N)
-    per_episode = rets.mean(axis=0)  # average over seeds: the sample noise of the mean
     bound = np.asarray(omniscient_returns(train.env, states))
+    # What the piles' heights add to every policy's return on this sample (horizon x z per
+    # episode, whatever the organism does): the sample's mean height is luck common to every
+    # policy, so subtracting it (its expectation is 0) estimates the expected return with less noise.
+    height = np.asarray(food_height_returns(train.env, states))
+
+    def stats(r: np.ndarray, suffix: str = "") -> dict:
+        return {f"mean_reward{suffix}": float(r.mean()),
+                f"per_seed{suffix}": [float(x) for x in r.mean(axis=1)],
+                f"per_seed_stderr{suffix}": [float(x) for x in r.std(axis=1, ddof=1) / np.sqrt(episodes)],
+                # average over seeds first: the sample noise of the mean
+                f"stderr{suffix}": float(r.mean(axis=0).std(ddof=1) / np.sqrt(episodes))}
+
     return {
-        "mean_reward": float(rets.mean()),
-        "per_seed": [float(x) for x in rets.mean(axis=1)],
-        "per_seed_stderr": [float(x) for x in rets.std(axis=1, ddof=1) / np.sqrt(episodes)],
-        "stderr": float(per_episode.std(ddof=1) / np.sqrt(episodes)),
+        **stats(rets),
         "episodes": episodes,
         "seed": seed,
         # the omniscient organism on the same episodes: no policy can score above it
         "omniscient_mean": float(bound.mean()),
         "fraction_of_omniscient": float(rets.mean() / bound.mean()),
+        "food_height_return_mean": float(height.mean()),
+        **stats(rets - height, "_height_adjusted"),
     }
 
 
@@ -155,6 +169,11 @@ def cmd_eval(args: argparse.Namespace) -> int:
         print(f"mean reward {result['mean_reward']:.3f} +- {result['stderr']:.3f} (stderr) over "
               f"{args.episodes} episodes x {len(result['per_seed'])} seeds; per seed "
               f"{[round(x, 3) for x in result['per_seed']]}")
+        if result["food_height_return_mean"]:
+            print(f"the sample's pile heights add {result['food_height_return_mean']:+.3f} to every policy's mean; "
+                  f"without them {result['mean_reward_height_adjusted']:.3f} +- "
+                  f"{result['stderr_height_adjusted']:.3f} (stderr), per seed "
+                  f"{[round(x, 3) for x in result['per_seed_height_adjusted']]}")
     return 0
 
 

@@ -169,6 +169,17 @@ def omniscient_returns(env: OrganismEnv, states: Any) -> jax.Array:
     return jax.jit(jax.vmap(lambda p, f: omniscient_return(env.cfg, p, f)))(pos0, states.task)
 
 
+def food_height_returns(env: OrganismEnv, states: Any) -> jax.Array:
+    """The part of each episode's return that its pile's height adds, the same for
+    every policy: horizon x z. Every reward is d = z + exp(-|p - c|^2 / 8), so z
+    enters each of the horizon's rewards whatever the organism does, and a
+    sample's mean return carries horizon x mean(z) for every policy alike, the
+    omniscient organism's included (POE: z ~ U[-0.5, 0.5], expectation 0; on
+    20,000 episodes its standard error alone is 0.06; the fixed task: 0).
+    `states` are batched start states of `env` (or of an env wrapping it)."""
+    return env.cfg.horizon * states.task.z
+
+
 def expected_omniscient_return(env: OrganismEnv, episodes: int = 200_000, seed: int = 0) -> float:
     """The omniscient organism's mean return over `episodes` starts drawn by
     `env.reset`: the upper bound that the figures draw, computed, not typed in.
