@@ -64,15 +64,17 @@ def _kept(folder: Path) -> dict[str, int]:
 
 @pytest.mark.parametrize("programs", ["off", "on"])
 def test_a_second_run_loads_every_program_from_the_cache_and_trains_the_same(tmp_path, programs):
-    """With the store of traced programs on (the CLI's default) as well, which keeps the training
-    chunk and the validation and monitor passes traced (mbptt_mjx.learn.programs)."""
+    """With the store of traced programs on (the CLI's default) as well, which keeps the seeds'
+    initialisation, the draws of the validation and monitor sets, the training chunk and the
+    validation and monitor passes traced (mbptt_mjx.learn.programs)."""
     cache = tmp_path / "cache"
     first = _train(tmp_path / "a", str(cache), programs)
     entries = _kept(cache)
     assert compile_cache.entries(cache) >= 5  # set-up, training chunk, validation, monitor pass, ...
     traced = sorted(k for k in entries if k.startswith("programs/"))
     assert [k.split("-")[0] for k in traced] == ([] if programs == "off" else
-                                                 ["programs/chunk2", "programs/evaluate2000", "programs/evaluate8"])
+                                                 ["programs/chunk2", "programs/draw2000", "programs/draw8",
+                                                  "programs/evaluate2000", "programs/evaluate8", "programs/init"])
     second = _train(tmp_path / "b", str(cache), programs)
     assert _kept(cache) == entries, "every program was found: none compiled or traced again"
     assert second["per_seed_final_validation_reward"] == first["per_seed_final_validation_reward"]

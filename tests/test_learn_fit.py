@@ -158,10 +158,11 @@ def test_a_precompiled_fit_trains_exactly_as_a_plain_one(guarded_run):
 
 def test_a_fit_through_the_store_of_traced_programs_trains_exactly_as_a_plain_one_and_loads_them_next_time(
         guarded_run, tmp_path, monkeypatch):
-    """With a `program_key` and the compilation cache on, the first run exports its first chunk and its
-    validation and monitor passes, the next loads all three instead of tracing them (with and without
-    the ahead-of-time threads), and both train bit for bit as a plain `fit`; without a key the store
-    is not asked."""
+    """With a `program_key` and the compilation cache on, the first run exports the seeds'
+    initialisation, the draws of the validation and monitor sets, its first chunk and its validation
+    and monitor passes, the next loads all six instead of tracing them (with and without the
+    ahead-of-time threads), and both draw the same sets and train bit for bit as a plain `fit`
+    (each with a fresh trainer, which has drawn no set yet); without a key the store is not asked."""
     trainer, ts, hist, _ = guarded_run
     monkeypatch.setenv(programs.ENV, "on")
     compile_cache.enable(tmp_path / "cc")  # conftest's fixture gives the suite's cache back after the test
@@ -173,15 +174,18 @@ def test_a_fit_through_the_store_of_traced_programs_trains_exactly_as_a_plain_on
         return fn, loaded
 
     monkeypatch.setattr(programs, "compiled", spy)
+    names = sorted(["init", "draw32", "draw64", f"chunk{CHUNK}", "evaluate32", "evaluate64"])
     for precompile in (False, True):
-        ts2, hist2 = fit(trainer, [0, 1], progress=False, precompile=precompile, program_key={"test": "guarded"})
+        fresh = make_train(trainer.env, trainer.actor, trainer.cfg)
+        ts2, hist2 = fit(fresh, [0, 1], progress=False, precompile=precompile, program_key={"test": "guarded"})
         assert _same(ts2.params, ts.params)
         assert hist2.validation_reward == hist.validation_reward and hist2.rollbacks == hist.rollbacks
-    assert sorted(seen) == [(name, loaded) for name in (f"chunk{CHUNK}", "evaluate32", "evaluate64")
-                            for loaded in (False, True)]
-    assert programs.entries() == 3
+        assert _same(fresh.validation_states(), trainer.validation_states())
+        assert _same(fresh.monitor_states(), trainer.monitor_states())
+    assert sorted(seen) == [(name, loaded) for name in names for loaded in (False, True)]
+    assert programs.entries() == 6
     fit(trainer, [0, 1], progress=False)
-    assert len(seen) == 6
+    assert len(seen) == 12
 
 
 def test_a_warm_start_is_the_guards_first_best_state(guarded_run):

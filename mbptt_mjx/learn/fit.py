@@ -125,7 +125,16 @@ def fit(
     store = None if program_key is None else programs.folder()  # None: no store for this run
     pre = (_Precompiled(train, len(seeds), program_key, store, background=precompile)
            if (precompile or store is not None) and path is None and train.mesh.devices.size == 1 else None)
-    ts, hist, it, arrays, info = train.init(seeds), History(), 0, {}, {}
+    ts = pre.init(seeds) if pre is not None else train.init(seeds)
+    hist, it, arrays, info = History(), 0, {}, {}
+    fixed_set = pre.fixed_set if pre is not None else train.fixed_set
+
+    def monitor_states() -> State:
+        return fixed_set(cfg.monitor_seed, cfg.monitor_episodes)
+
+    def validation_states() -> State:
+        return fixed_set(cfg.val_seed, cfg.val_episodes)
+
     if start_params is not None and path is None:
         ts = start_from(train.optimizer, ts, start_params)
     start = time.perf_counter()
@@ -145,7 +154,7 @@ def fit(
     chunk = pre.chunk if pre is not None else train.chunk
     evaluate = pre.evaluate if pre is not None else train.evaluate
     if guard is not None and start_params is not None and path is None:  # the start is the first best
-        guard = GuardState(ts, np.asarray(evaluate(ts.params, train.monitor_states())[0], float))
+        guard = GuardState(ts, np.asarray(evaluate(ts.params, monitor_states())[0], float))
     bar = ProgressBar(cfg.iterations, it, enabled=progress)
     hooks = [bar, *hooks]
     try:
@@ -159,11 +168,11 @@ def fit(
                                      f"{kept} (try a smaller --lr or --grad-clip)")
             ts, it = new_ts, it + n
             if guard is not None:
-                raw = np.asarray(evaluate(ts.params, train.monitor_states())[0])
+                raw = np.asarray(evaluate(ts.params, monitor_states())[0])
                 guard, ts, score, fell = guard_update(guard, ts, raw, cfg.rollback)
                 hist.rollbacks.extend([it, int(k), float(raw[k])] for k in np.flatnonzero(fell))
                 hist.monitor_reward.append(score.tolist())
-            val_r, val_s = (np.asarray(x) for x in evaluate(ts.params, train.validation_states()))
+            val_r, val_s = (np.asarray(x) for x in evaluate(ts.params, validation_states()))
             hist.iteration.append(it)
             hist.validation_reward.append(val_r.tolist())
             hist.validation_survival.append(val_s.tolist())
@@ -202,15 +211,16 @@ def save_checkpoint(out_dir: str | Path, ts: TrainState, guard: GuardState | Non
 
 
 class _Precompiled:
-    """The first training chunk and the validation (and monitor) passes of a fresh
-    `fit`, compiled from abstract shapes: ahead of time on background threads
-    (`background`: XLA releases the GIL while it compiles, so this overlaps with the
-    seeds' initialisation, the drawing of the validation sets and each other; on the MJX
-    body on a GPU that is seconds of start-up), else at their first call; the executables
-    then run without any tracing. With a `store` folder, through the store of traced programs
-    (:mod:`mbptt_mjx.learn.programs`) there, keyed by `program_key` and the trainer's settings. A compile
-    that fails here is not raised: the plain jitted function then compiles again and
-    raises it where it belongs (a failure of the store alone is warned about)."""
+    """The programs of a fresh `fit`'s start, compiled from abstract shapes: the seeds'
+    initialisation, the drawing of the fixed validation (and monitor) sets, the first
+    training chunk and the validation (and monitor) passes. Ahead of time on background
+    threads (`background`: XLA releases the GIL while it compiles, so they overlap with each
+    other; on the MJX body on a GPU that is seconds of start-up), else at their first call;
+    the executables then run without any tracing. With a `store` folder, through the store of
+    traced programs (:mod:`mbptt_mjx.learn.programs`) there, keyed by `program_key` and the
+    trainer's settings. A compile that fails here is not raised: the plain jitted function
+    then compiles again and raises it where it belongs (a failure of the store alone is
+    warned about). Each program computes what the plain one does, bit for bit (a test)."""
 
     def __init__(self, train: Train, n_seeds: int, program_key: Any = None, store: Path | None = None,
                  background: bool = True):
@@ -238,14 +248,26 @@ class _Precompiled:
                 return lower().compile()
             return compile_it
 
-        n = self.n
-        self._todo = {"chunk": build(f"chunk{n}", lambda: train.chunk.lower(ts, n), lambda t: train.chunk(t, n),
-                                     (ts,), (ts, 0.0))}
+        def init(seeds: jax.Array) -> TrainState:  # what train.init compiles for seeds in [0, 2^31)
+            return jax.vmap(lambda seed: train.init_one(jax.random.key(seed)))(seeds)
+
+        n, seeds_like = self.n, jax.ShapeDtypeStruct((n_seeds,), jnp.int32)
+        self._todo = {
+            "init": build("init", lambda: jax.jit(init).lower(seeds_like), init, (seeds_like,), ts),
+            "chunk": build(f"chunk{n}", lambda: train.chunk.lower(ts, n), lambda t: train.chunk(t, n), (ts,), (ts, 0.0)),
+        }
         sizes = {cfg.val_episodes} | ({cfg.monitor_episodes} if cfg.rollback is not None else set())
-        for size in sizes:  # the pass depends on the set's size only, not on its seed
+        seed_like = jax.ShapeDtypeStruct((), jnp.int32)
+        for size in sizes:  # a pass depends on the set's size only, not on its seed; a draw takes the seed
             states = jax.eval_shape(lambda size=size: train.draw(jax.random.key(0), size))
             self._todo[size] = build(f"evaluate{size}", lambda states=states: train.evaluate.lower(ts.params, states),
                                      train.evaluate, (ts.params, states), (0.0, 0.0))
+
+            def draw(seed: jax.Array, size: int = size) -> State:
+                return train.draw(jax.random.key(seed), size)
+
+            self._todo["draw", size] = build(f"draw{size}", lambda draw=draw: jax.jit(draw).lower(seed_like), draw,
+                                             (seed_like,), states)
         self._futures, self._done = None, {}
         if background:
             pool = ThreadPoolExecutor(max_workers=len(self._todo), thread_name_prefix="precompile")
@@ -253,7 +275,8 @@ class _Precompiled:
             pool.shutdown(wait=False)
 
     def _get(self, k):
-        """The executable `k` ("chunk" or a validation set's size), or None (then the jitted function runs)."""
+        """The executable `k` ("init", "chunk", a set's size for its pass, ("draw", size)), or None (then
+        the jitted function runs)."""
         if self._futures is not None:
             try:
                 return self._futures[k].result()
@@ -265,6 +288,18 @@ class _Precompiled:
             except Exception:  # noqa: BLE001
                 self._done[k] = None
         return self._done[k]
+
+    def init(self, seeds: Sequence[int]) -> TrainState:
+        seeds = [int(s) for s in seeds]
+        exe = self._get("init") if all(0 <= s < 2**31 for s in seeds) else None
+        return exe(jnp.asarray(seeds, jnp.int32)) if exe is not None else self.train.init(seeds)
+
+    def fixed_set(self, seed: int, n: int) -> State:
+        def draw_with(s: int) -> State:  # only when the trainer has not kept this set yet
+            exe = self._get(("draw", n)) if ("draw", n) in self._todo else None
+            return exe(jnp.int32(s)) if exe is not None else self.train.draw(jax.random.key(s), n)
+
+        return self.train.fixed_set(seed, n, draw_with)
 
     def chunk(self, ts: TrainState, n: int):
         exe = self._get("chunk") if n == self.n else None

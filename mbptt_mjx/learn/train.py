@@ -98,7 +98,7 @@ class Train(NamedTuple):
     init: Callable[[Sequence[int]], TrainState]  # seeds -> stacked TrainStates; seed s starts from key(s)
     init_one: Callable[[jax.Array], TrainState]  # one seed's key -> TrainState
     draw: Callable[[jax.Array, int], State]  # (key, n) -> n episodes drawn i.i.d.
-    fixed_set: Callable[[int, int], State]  # (seed, n) -> n episodes drawn from seed, drawn once and kept
+    fixed_set: Callable[..., State]  # (seed, n[, draw_with]) -> n episodes drawn from seed, drawn once and kept
     train_states: Callable[[jax.Array], State]  # key -> one training batch (cfg.sampling)
     returns: Callable[[Any, State], tuple[jax.Array, jax.Array]]  # (params, states) -> (return, survival) per episode
     update: Callable[[TrainState], tuple[TrainState, jax.Array]]  # one gradient step -> (state, mean train return)
@@ -256,9 +256,9 @@ def make_train(env: Env, actor: ActorConfig, cfg: TrainConfig, horizon: int | No
 
     cache: dict[tuple[int, int], State] = {}
 
-    def fixed_set(seed: int, n: int) -> State:
-        if (seed, n) not in cache:
-            cache[seed, n] = draw(jax.random.key(seed), n)
+    def fixed_set(seed: int, n: int, draw_with: Callable[[int], State] | None = None) -> State:
+        if (seed, n) not in cache:  # `draw_with(seed)`: the same draw by another program (fit's stored one)
+            cache[seed, n] = draw(jax.random.key(seed), n) if draw_with is None else draw_with(seed)
         return cache[seed, n]
 
     return Train(
