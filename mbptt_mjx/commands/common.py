@@ -53,11 +53,12 @@ def add_train_options(p: argparse.ArgumentParser, *, default_out: str) -> None:
                         "actor's initialisation: a curriculum, or a controller trained on another body fine-tuned")
     g.add_argument("--no-progress", action="store_true", help="no progress bar")
     g.add_argument("--precompile", action="store_true",
-                   help="compile the first chunk and the validation pass ahead of time on background threads "
+                   help="compile the start's programs (the seeds' initialisation, the fixed sets' draws, the first chunk, "
+                        "the validation passes) ahead of time on background threads "
                         "(can shorten a GPU run's start-up; on a 2-core CPU it does not pay)")
     g.add_argument("--compile-cache", metavar="DIR",
                    help="keep compiled programs in DIR between runs (JAX's persistent compilation cache), and "
-                        "the traced training and validation programs in DIR/programs, so that a second run of "
+                        "the traced set-up, training and validation programs in DIR/programs, so that a second run of "
                         "the same settings neither compiles nor traces them again ('off': neither; "
                         "MBPTT_PROGRAM_CACHE=off: no traced programs; default: $MBPTT_COMPILE_CACHE, else "
                         "~/.cache/mbptt_mjx/jax)")

@@ -107,14 +107,15 @@ def fit(
     first best state, scored on the monitor set before the first update: a run from a good
     controller is rolled back to it, not only to states it reached later.
     `precompile` (opt-in; the time-to-target benchmark uses it): compile the
-    first chunk and the validation pass of a fresh run ahead of time, on
+    start's programs of a fresh run (the seeds' initialisation, the fixed sets' draws, the
+    first chunk, the validation passes) ahead of time, on
     background threads (see :class:`_Precompiled`). On the 2-core CPU it does
     not pay (`assets/bench/startup_cpu.json`: the analytic body's first chunk
     0.3-0.6 s slower with it, the MJX body's 1.6-4.4 s faster in two of three
     pairs and slower in the third).
     `program_key` (opt-in; JSON-able: what the env is, e.g. the experiment's configuration, which
-    `train` cannot say itself): with it, and JAX's persistent compilation cache on, the first
-    chunk's and the validation passes' programs are kept traced on disk
+    `train` cannot say itself): with it, and JAX's persistent compilation cache on, those
+    programs of the start are kept traced on disk
     (:mod:`mbptt_mjx.learn.programs`), and a later run with the same key, settings, code and
     versions loads them instead of tracing them again (seconds through `mjx.step`).
     """

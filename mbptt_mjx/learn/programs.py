@@ -7,7 +7,13 @@ warm start (most of it for the MJX bicycle): on the 2-core CPU 3.7-5.1 s for the
 training chunk and its validation pass, against 0.4-0.7 s to load the same two programs from here
 (docs/organism.md, "Traced programs on disk"). This store keeps each program as serialized StableHLO (`jax.export`) under
 ``<compilation cache>/programs``; a later run with the same key deserializes it and compiles it,
-which the compilation cache then answers.
+which the compilation cache then answers. `fit` keeps the programs of a run's start this way: the
+seeds' initialisation, the draws of the fixed validation and monitor sets, the first training
+chunk and the validation and monitor passes.
+
+On the CPU the first stored program a process loads initialises jaxlib's LAPACK bindings
+(`jax.export` does so for every CPU program it calls), which imports scipy: about 0.3 s once, which
+a process that imports MJX has paid already.
 
 A program is keyed by everything that decides what was traced: the caller's `key` (the
 experiment's configuration: which body, task, memory, ...), the program's own settings (its name
