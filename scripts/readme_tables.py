@@ -225,8 +225,8 @@ def time_to_target_table() -> str:
                   for k in range(3) for s in ("on", "off") if s == "on" or k == 0),
                 # the set-up programs in the store too, against the code before them, one H100
                 # (docs/organism.md, "The set-up programs in the store too")
-                *(f"bench/organism_fast/setup_programs/call1_h100/{b}_{c}_s{k}.json" for b in ("mjx", "a64")
-                  for k in range(3) for c in ("new", "old") if c == "new" or k == 0)):
+                *(f"bench/organism_fast/setup_programs/call{n}_h100/{b}_{c}_s{k}.json" for n in (1, 2)
+                  for b in ("mjx", "a64") for k in range(3) for c in ("new", "old") if c == "new" or k == 0)):
         runs += [(r, rel) for r in _load(rel)["time_to_target"]]
     for r, rel in runs:
         o = r.get("overrides") or {}

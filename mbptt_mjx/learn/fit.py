@@ -221,7 +221,9 @@ class _Precompiled:
     traced programs (:mod:`mbptt_mjx.learn.programs`) there, keyed by `program_key` and the
     trainer's settings. A compile that fails here is not raised: the plain jitted function
     then compiles again and raises it where it belongs (a failure of the store alone is
-    warned about). Each program computes what the plain one does, bit for bit (a test)."""
+    warned about). Each program computes what the plain one does: on the CPU bit for bit (a
+    test); on a GPU XLA may fuse a stored program apart from the function that called the plain
+    one, so its last bits can differ and a seed can take another path (docs/organism.md)."""
 
     def __init__(self, train: Train, n_seeds: int, program_key: Any = None, store: Path | None = None,
                  background: bool = True):
