@@ -17,13 +17,14 @@ from __future__ import annotations
 import argparse
 import glob
 import json
+import re
 import sys
 from functools import lru_cache
 
 import numpy as np
 
 DEFAULT_GLOBS = ("assets/organism/sweeps/*.json", "assets/organism_mjx/eval_*.json", "assets/organism_mjx/*/eval_*.json")
-EVAL_KEYS = {"mean_reward", "per_seed", "episodes", "seed", "omniscient_mean"}
+EVAL_KEYS = {"per_seed", "omniscient_mean"}
 
 
 @lru_cache(maxsize=None)
@@ -57,18 +58,23 @@ def adjust(record: dict) -> dict:
 
 def records(path: str):
     """(entry, sample key, evaluation) of every evaluation in a committed JSON file: a sweep's
-    entries' `fresh_eval_*` results, or an `mbptt organism eval --json` output."""
+    entries' `fresh_eval_<N>_seed<S>` results (a list of entries, or a dict holding them under
+    "results", the older layout), or an `mbptt organism eval --json` output. A result that does not
+    record its episodes and seed takes them from its key."""
     with open(path) as f:
         data = json.load(f)
-    if isinstance(data, dict) and EVAL_KEYS <= set(data):
+    if isinstance(data, dict) and EVAL_KEYS | {"episodes", "seed"} <= set(data):
         yield "", f"fresh_eval_{data['episodes']}_seed{data['seed']}", data
         return
-    for e in data if isinstance(data, list) else []:
+    entries = data.get("results", []) if isinstance(data, dict) else data
+    for e in entries if isinstance(entries, list) else []:
         if not isinstance(e, dict):
             continue
         for key in sorted(k for k in e if k.startswith("fresh_eval_")):
-            if isinstance(e[key], dict) and EVAL_KEYS <= set(e[key]):
-                yield e.get("name", ""), key, e[key]
+            m = re.fullmatch(r"fresh_eval_(\d+)_seed(\d+)", key)
+            ev = e[key]
+            if m and isinstance(ev, dict) and EVAL_KEYS <= set(ev):
+                yield e.get("name", ""), key, {"episodes": int(m[1]), "seed": int(m[2]), **ev}
 
 
 def main(argv: list[str] | None = None) -> int:

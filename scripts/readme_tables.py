@@ -223,7 +223,7 @@ def time_to_target_table() -> str:
                   for k in range(3) for s in ("on", "off") if (b, s, k) != ("a64", "off", 2)),
                 *(f"bench/organism_fast/programs/call2_h100/{b}_{s}_s{k}.json" for b in ("mjx", "a64")
                   for k in range(3) for s in ("on", "off") if s == "on" or k == 0),
-                # the set-up programs in the store too, against the code before them, one H100
+                # the set-up programs in the store too, against the code before them, two H100s
                 # (docs/organism.md, "The set-up programs in the store too")
                 *(f"bench/organism_fast/setup_programs/call{n}_h100/{b}_{c}_s{k}.json" for n in (1, 2)
                   for b in ("mjx", "a64") for k in range(3) for c in ("new", "old") if c == "new" or k == 0)):

@@ -12,8 +12,8 @@ seeds' initialisation, the draws of the fixed validation and monitor sets, the f
 chunk and the validation and monitor passes.
 
 On the CPU the first stored program a process loads initialises jaxlib's LAPACK bindings
-(`jax.export` does so for every CPU program it calls), which imports scipy: about 0.3 s once, which
-a process that imports MJX has paid already.
+(`jax.export` does so for every CPU program it calls), which imports scipy once per process (about
+0.3 s on the 2-core CPU), which a process that imports MJX has paid already.
 
 A program is keyed by everything that decides what was traced: the caller's `key` (the
 experiment's configuration: which body, task, memory, ...), the program's own settings (its name

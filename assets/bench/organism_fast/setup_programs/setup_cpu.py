@@ -5,7 +5,7 @@ For each body: one process fills a fresh compilation cache and store, then `--ro
 each time the first call of the plain jitted program (the compilation cache answers its compile; JAX
 still traces and lowers it) and of the stored one (loaded, no tracing), alternating which goes first.
 `jax.export` is imported and a trivial stored program loaded before any timing (in a fit the first
-stored program pays the export machinery's first use either way). The GPU setting's trainer (1 x 64 actor, batch 1,000; 32 memory cells).
+stored program pays the export machinery's first use either way). A 1 x 64 actor, batch 1,000 and 32 memory cells on both bodies.
 
     python assets/bench/organism_fast/setup_programs/setup_cpu.py OUT.json [--rounds 3]
 """
