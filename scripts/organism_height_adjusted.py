@@ -34,10 +34,12 @@ def sample(episodes: int, seed: int) -> tuple[float, float]:
     import jax
 
     from mbptt_mjx.experiments.organism import OrganismConfig, make_env
+    from mbptt_mjx.learn.train import TrainConfig, make_train
     from mbptt_mjx.tasks.organism import food_height_returns, omniscient_returns
 
-    env = make_env(OrganismConfig())
-    states = jax.vmap(env.reset)(jax.random.split(jax.random.key(seed), episodes))  # as Train.draw
+    exp = OrganismConfig()
+    env = make_env(exp)
+    states = make_train(env, exp.actor, TrainConfig()).draw(jax.random.key(seed), episodes)  # the eval's own draw
     return (float(np.asarray(food_height_returns(env, states)).mean()),
             float(np.asarray(omniscient_returns(env, states)).mean()))
 
@@ -83,7 +85,7 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--out", help="write the rows and the samples as one JSON file")
     args = p.parse_args(argv)
     paths = args.paths or sorted(f for g in DEFAULT_GLOBS for f in glob.glob(g))
-    rows = []
+    rows, drawn = [], set()
     for path in paths:
         try:
             found = list(records(path))
@@ -91,9 +93,9 @@ def main(argv: list[str] | None = None) -> int:
             print(f"error: cannot read {path}: {e}", file=sys.stderr)
             return 2
         rows += [{"file": path, "entry": name, "sample": key, **adjust(ev)} for name, key, ev in found]
-    drawn = sorted({(int(ev["episodes"]), int(ev["seed"])) for path in paths for _, _, ev in records(path)})
+        drawn |= {(int(ev["episodes"]), int(ev["seed"])) for _, _, ev in found}
     samples = {f"{n}_seed{s}": dict(zip(("food_height_return_mean", "omniscient_mean"), sample(n, s)))
-               for n, s in drawn}
+               for n, s in sorted(drawn)}
     print("| file | entry | sample | mean (lowest seed) | heights out: mean (lowest seed) |")
     print("|---|---|---|---|---|")
     for r in rows:

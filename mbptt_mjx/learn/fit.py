@@ -23,7 +23,7 @@ import numpy as np
 from mbptt_mjx import checkpoint as ckpt
 from mbptt_mjx.env import State
 from mbptt_mjx.learn import programs
-from mbptt_mjx.learn.train import GuardState, Train, TrainState, guard_init, guard_update, start_from
+from mbptt_mjx.learn.train import GuardState, Train, TrainState, guard_init, guard_update, int32_seeds, start_from
 
 Hook = Callable[[int, TrainState, "History"], "bool | None"]  # True: stop after this chunk
 
@@ -231,7 +231,8 @@ class _Precompiled:
 
         cfg = train.cfg
         self.train, self.n = train, min(cfg.eval_every, cfg.iterations)
-        ts = jax.eval_shape(lambda: jax.vmap(train.init_one)(jax.random.split(jax.random.key(0), n_seeds)))
+        seeds_like = jax.ShapeDtypeStruct((n_seeds,), jnp.int32)
+        ts = jax.eval_shape(train.init_seeds, seeds_like)
         key = None if store is None else {
             "caller": program_key, "train": dataclasses.asdict(cfg), "actor": dataclasses.asdict(train.actor),
             "horizon": train.horizon}
@@ -251,12 +252,10 @@ class _Precompiled:
                 return lower().compile()
             return compile_it
 
-        def init(seeds: jax.Array) -> TrainState:  # what train.init compiles for seeds in [0, 2^31)
-            return jax.vmap(lambda seed: train.init_one(jax.random.key(seed)))(seeds)
-
-        n, seeds_like = self.n, jax.ShapeDtypeStruct((n_seeds,), jnp.int32)
+        n = self.n
         self._todo = {
-            "init": build("init", lambda: jax.jit(init).lower(seeds_like), init, (seeds_like,), ts),
+            "init": build("init", lambda: jax.jit(train.init_seeds).lower(seeds_like), train.init_seeds,
+                          (seeds_like,), ts),
             "chunk": build(f"chunk{n}", lambda: train.chunk.lower(ts, n), lambda t: train.chunk(t, n), (ts,), (ts, 0.0)),
         }
         sizes = {cfg.val_episodes} | ({cfg.monitor_episodes} if cfg.rollback is not None else set())
@@ -293,9 +292,9 @@ class _Precompiled:
         return self._done[k]
 
     def init(self, seeds: Sequence[int]) -> TrainState:
-        seeds = [int(s) for s in seeds]
-        exe = self._get("init") if all(0 <= s < 2**31 for s in seeds) else None
-        return exe(jnp.asarray(seeds, jnp.int32)) if exe is not None else self.train.init(seeds)
+        as_int32 = int32_seeds(seeds)
+        exe = self._get("init") if as_int32 is not None else None
+        return exe(as_int32) if exe is not None else self.train.init(seeds)
 
     def fixed_set(self, seed: int, n: int) -> State:
         def draw_with(s: int) -> State:  # only when the trainer has not kept this set yet

@@ -97,6 +97,7 @@ class Train(NamedTuple):
     optimizer: optax.GradientTransformation
     init: Callable[[Sequence[int]], TrainState]  # seeds -> stacked TrainStates; seed s starts from key(s)
     init_one: Callable[[jax.Array], TrainState]  # one seed's key -> TrainState
+    init_seeds: Callable[[jax.Array], TrainState]  # int32 seeds (S,) -> stacked TrainStates (traceable; `init` compiles it)
     draw: Callable[[jax.Array, int], State]  # (key, n) -> n episodes drawn i.i.d.
     fixed_set: Callable[..., State]  # (seed, n[, draw_with]) -> n episodes drawn from seed, drawn once and kept
     train_states: Callable[[jax.Array], State]  # key -> one training batch (cfg.sampling)
@@ -158,6 +159,12 @@ def sum_over_microbatches(fn: Callable[[Any, State], Any], params: Any, states: 
         return jax.tree_util.tree_map(jnp.add, acc, fn(params, part)), None
 
     return jax.lax.scan(add, first, jax.tree_util.tree_map(lambda x: x[1:], parts))[0]
+
+
+def int32_seeds(seeds: Sequence[int]) -> jax.Array | None:
+    """`seeds` as one int32 array for `Train.init_seeds`, or None when one lies outside [0, 2^31)."""
+    seeds = [int(s) for s in seeds]
+    return jnp.asarray(seeds, jnp.int32) if all(0 <= s < 2**31 for s in seeds) else None
 
 
 def make_train(env: Env, actor: ActorConfig, cfg: TrainConfig, horizon: int | None = None,
@@ -246,13 +253,16 @@ def make_train(env: Env, actor: ActorConfig, cfg: TrainConfig, horizon: int | No
         ret, surv = returns(params, states)
         return jnp.mean(ret), jnp.mean(surv)
 
-    init_jit = jax.jit(jax.vmap(lambda seed: init_one(jax.random.key(seed))))
+    def init_seeds(seeds: jax.Array) -> TrainState:
+        return jax.vmap(lambda seed: init_one(jax.random.key(seed)))(seeds)
+
+    init_jit = jax.jit(init_seeds)
 
     def init(seeds: Sequence[int]) -> TrainState:
-        seeds = [int(s) for s in seeds]
-        if all(0 <= s < 2**31 for s in seeds):  # one compiled call
-            return init_jit(jnp.asarray(seeds, jnp.int32))
-        return jax.vmap(init_one)(jnp.stack([jax.random.key(s) for s in seeds]))
+        as_int32 = int32_seeds(seeds)
+        if as_int32 is not None:  # one compiled call
+            return init_jit(as_int32)
+        return jax.vmap(init_one)(jnp.stack([jax.random.key(int(s)) for s in seeds]))
 
     cache: dict[tuple[int, int], State] = {}
 
@@ -263,7 +273,7 @@ def make_train(env: Env, actor: ActorConfig, cfg: TrainConfig, horizon: int | No
 
     return Train(
         env=env, actor=actor, cfg=cfg, horizon=horizon, mesh=mesh, policy=policy, optimizer=optimizer,
-        init=init, init_one=init_one, draw=draw, fixed_set=fixed_set, train_states=train_states,
+        init=init, init_one=init_one, init_seeds=init_seeds, draw=draw, fixed_set=fixed_set, train_states=train_states,
         returns=returns, update=update,
         chunk=jax.jit(jax.vmap(chunk_one, in_axes=(0, None)), static_argnums=1),
         evaluate=jax.jit(jax.vmap(evaluate_one, in_axes=(0, None))),
