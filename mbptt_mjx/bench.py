@@ -3,9 +3,11 @@
 Throughput rows (:func:`throughput`, :func:`bench_rows`): a jitted, vmapped
 :func:`~mbptt_mjx.learn.rollout.rollout` of an experiment's env and its
 `jax.grad` of the mean return with respect to the actor parameters (one BPTT
-update's work). Warm-up (compilation and one run) is excluded; each timing is
-the best of a few repeats (:func:`best_seconds`), each ending in
-`block_until_ready`. Every row has the keys::
+update's work). Warm-up (compilation and one run) is excluded; the two passes
+are timed alternately, one call of each per round, and each timing is the best of
+its rounds (:func:`best_seconds_each`), each call ending in `block_until_ready`:
+on a machine that other jobs share, a load that comes and goes then slows both
+passes' rounds alike instead of one pass's block of repeats. Every row has the keys::
 
     system, body, batch, steps, device,
     control_steps_per_s_forward, control_steps_per_s_grad, grad_over_forward, remat, microbatch,
@@ -50,17 +52,25 @@ def device_name() -> str:
     return f"{d.platform} ({d.device_kind})"
 
 
-def best_seconds(fn: Callable[[], Any], min_time: float = 1.0, max_repeats: int = 10) -> float:
-    """Best wall time of `fn` over repeats (at least 2, until `min_time` is spent)."""
+def best_seconds_each(fns: Sequence[Callable[[], Any]], min_time: float = 1.0, max_repeats: int = 10) -> list[float]:
+    """Best wall time of each of `fns` over rounds that call each once, in turn (at least 2
+    rounds; more until `min_time` is spent in all or `max_repeats` rounds have run)."""
     import jax
 
-    best, spent, n = float("inf"), 0.0, 0
+    best, spent, n = [float("inf")] * len(fns), 0.0, 0
     while n < 2 or (spent < min_time and n < max_repeats):
-        t0 = time.perf_counter()
-        jax.block_until_ready(fn())
-        dt = time.perf_counter() - t0
-        best, spent, n = min(best, dt), spent + dt, n + 1
+        for i, fn in enumerate(fns):
+            t0 = time.perf_counter()
+            jax.block_until_ready(fn())
+            dt = time.perf_counter() - t0
+            best[i], spent = min(best[i], dt), spent + dt
+        n += 1
     return best
+
+
+def best_seconds(fn: Callable[[], Any], min_time: float = 1.0, max_repeats: int = 10) -> float:
+    """Best wall time of `fn` over repeats (at least 2, until `min_time` is spent)."""
+    return best_seconds_each([fn], min_time, max_repeats)[0]
 
 
 def _experiment(system: str, body: str, steps: int | None):
@@ -89,7 +99,7 @@ def _body_of(env: Any) -> Any:
 
 
 def throughput(system: str, body: str, batch: int, *, steps: int | None = None, device: str | None = None,
-               min_time: float = 1.0, max_repeats: int = 10, seed: int = 0, remat: bool = False,
+               min_time: float = 2.0, max_repeats: int = 200, seed: int = 0, remat: bool = False,
                microbatch: int | None = None, unroll: int = 1, compile_only: bool = False) -> dict:
     """One benchmark row (see the module docstring) for `system`'s default experiment on `body`;
     `remat`: the gradient recomputes each control step (`rollout`'s `remat`); `microbatch`: the
@@ -151,8 +161,8 @@ def throughput(system: str, body: str, batch: int, *, steps: int | None = None, 
                 "compile_s_forward": seconds["forward"], "compile_s_grad": seconds["grad"]}
     jax.block_until_ready(forward(params, states))  # compile + warm up
     jax.block_until_ready(grad(params, states))
-    t_fwd = best_seconds(lambda: forward(params, states), min_time, max_repeats)
-    t_grad = best_seconds(lambda: grad(params, states), min_time, max_repeats)
+    t_fwd, t_grad = best_seconds_each([lambda: forward(params, states), lambda: grad(params, states)],
+                                      min_time, max_repeats)
     n = batch * horizon
     substeps = getattr(_body_of(env), "substeps", None)
     return {
@@ -314,16 +324,19 @@ def time_to_target_process(target: float, body: str, max_seconds: float, overrid
     process (interpreter start and imports included) to the validation that reached the
     target, `process_cpu_seconds`: the CPU time that process used in all (it ends at the
     target), `xla_environment`: those of :data:`XLA_ENVIRONMENT` that are set (the process
-    inherits them), and `compile_cache`: `label` ("cold": an empty folder, "warm": one a run
-    of the same shapes filled) or None."""
+    inherits them), `compile_cache`: `label` ("cold": an empty folder, "warm": one a run
+    of the same shapes filled) or None, and `malloc`: "huge-pages" where that process's glibc was
+    started with transparent huge pages (`host.huge_pages_on`; it inherits this process's
+    environment: scripts/bench.py and the `mbptt` commands set them up), else "default"."""
     import json
     import subprocess
     import sys
 
-    code = ("import json, sys, time; from mbptt_mjx import bench, compile_cache; "
+    code = ("import json, sys, time; from mbptt_mjx import bench, compile_cache, host; "
             "compile_cache.enable(sys.argv[1] or None); "
             "marks = {}; row = bench.time_to_target(float(sys.argv[2]), sys.argv[3], float(sys.argv[4]), "
             "json.loads(sys.argv[5]), marks=marks, seed=int(sys.argv[6])); row['reached_at_unix'] = marks.get('unix'); "
+            "row['malloc'] = 'huge-pages' if host.huge_pages_on() else 'default'; "
             "print(json.dumps(row))")
     repo = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     env = dict(os.environ, PYTHONPATH=os.pathsep.join(p for p in (repo, os.environ.get("PYTHONPATH")) if p))

@@ -26,6 +26,10 @@ GROUPS = {
     "render": "mbptt_mjx.commands.render",
     "baselines": "mbptt_mjx.commands.baselines",
 }
+# groups whose commands run JAX programs: run as their own process, they restart it once with glibc
+# asked for transparent huge pages (host.reexec_with_huge_pages; `mbptt maze` runs no JAX,
+# `mbptt baselines` trains with torch, whose allocation under it was not measured)
+JAX_GROUPS = ("organism", "bicycle", "render")
 
 
 class CLIError(Exception):
@@ -135,6 +139,10 @@ def main(argv: list[str] | None = None) -> int:
         # Import only the group asked for (keeps `mbptt maze` JAX-free and fast);
         # `mbptt --help` or an unknown group builds the full parser.
         groups = [argv[0]] if argv and argv[0] in GROUPS else None
+        if own_process and groups and groups[0] in JAX_GROUPS:
+            from mbptt_mjx.host import reexec_with_huge_pages
+
+            reexec_with_huge_pages()  # before any work: returns where there is nothing to change
         parser = build_parser(groups)
         args = parser.parse_args(argv)
         return int(args.func(args) or 0)

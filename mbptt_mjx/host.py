@@ -1,5 +1,6 @@
-"""What host a measurement ran on, beyond its name: imports nothing of the project and no JAX,
-so that every layer that records a machine (the bench, the baselines, the train commands) can."""
+"""What host a measurement ran on, beyond its name, and how the C library allocates memory there:
+imports nothing of the project and no JAX, so that every layer that records a machine (the bench,
+the baselines, the train commands) can, and a command can set its process up before JAX starts."""
 
 from __future__ import annotations
 
@@ -38,3 +39,83 @@ def cpu_vector_isa(cpuinfo: str | None = None) -> str | None:
         if flag in flags:
             return isa
     return None
+
+
+
+MALLOC_ENV = "MBPTT_MALLOC"
+HUGE_PAGES_TUNABLE = "glibc.malloc.hugetlb=1"
+THP_SETTING = "/sys/kernel/mm/transparent_hugepage/enabled"
+
+
+def thp_mode(setting: str | None = None) -> str | None:
+    """The kernel's transparent-huge-page mode ("always", "madvise", "never"), from `THP_SETTING`'s
+    text (or the text given: "always [madvise] never"); None where it cannot be read."""
+    if setting is None:
+        try:
+            with open(THP_SETTING) as f:
+                setting = f.read()
+        except OSError:
+            return None
+    return next((w[1:-1] for w in setting.split() if w.startswith("[") and w.endswith("]")), None)
+
+
+def _glibc_version() -> tuple[int, ...] | None:
+    """glibc's version, (2, 36); None where the C library is not glibc."""
+    import ctypes
+
+    try:
+        fn = ctypes.CDLL(None).gnu_get_libc_version
+    except (OSError, AttributeError):
+        return None
+    fn.restype = ctypes.c_char_p
+    return tuple(int(x) for x in fn().decode().split(".")[:2])
+
+
+def huge_pages_environ(environ: dict | None = None, mode: str | None = None) -> dict | None:
+    """`environ` (default: os.environ) with glibc asked to back its large allocations with
+    transparent huge pages (``GLIBC_TUNABLES=glibc.malloc.hugetlb=1``); None where there is nothing
+    to change: it is set already, ``MBPTT_MALLOC=default`` says not to, the C library is not glibc
+    2.35 or later, or the kernel's mode (`mode`, default: :func:`thp_mode`) is not "madvise" (with
+    "always" every allocation has them, with "never" none can).
+
+    Why: XLA's CPU runtime allocates each call's temporaries as one buffer and frees it when the
+    call ends. glibc maps a buffer that large (the gradient of 10,000 organism trajectories:
+    130 MB, every step's stored residuals) fresh from the kernel on every call and unmaps it
+    afterwards, so every call faults each of its 4 kB pages in again: 30% of that gradient's time
+    on the 2-core CPU (docs/organism.md, "The gradient's page faults"). With huge pages the same
+    buffer is 65 faults of 2 MB. glibc reads its tunables when a process starts, hence
+    :func:`reexec_with_huge_pages`. (Keeping the freed memory instead, through ``mallopt``, needs a
+    single malloc arena for every thread, whose lock made the gradient of 1,000 trajectories
+    7-15% slower there.)"""
+    import os
+
+    environ = dict(os.environ if environ is None else environ)
+    tunables = environ.get("GLIBC_TUNABLES", "")
+    if (environ.get(MALLOC_ENV, "").strip().lower() == "default" or "glibc.malloc.hugetlb" in tunables
+            or (_glibc_version() or (0,)) < (2, 35) or (mode or thp_mode()) != "madvise"):
+        return None
+    environ["GLIBC_TUNABLES"] = f"{tunables}:{HUGE_PAGES_TUNABLE}" if tunables else HUGE_PAGES_TUNABLE
+    return environ
+
+
+def huge_pages_on(environ: dict | None = None) -> bool:
+    """Whether this process's glibc was started with :data:`HUGE_PAGES_TUNABLE`."""
+    import os
+
+    return HUGE_PAGES_TUNABLE in (os.environ if environ is None else environ).get("GLIBC_TUNABLES", "").split(":")
+
+
+def reexec_with_huge_pages() -> None:
+    """Replace this process by itself, the same interpreter, options and arguments, under
+    :func:`huge_pages_environ`; return at once where that is None. For a command's own process
+    only, before it starts any work (the `mbptt` commands that run JAX, ``scripts/bench.py``):
+    the process keeps its id, and everything it did before is done again."""
+    import os
+    import sys
+
+    environ = huge_pages_environ()
+    if environ is None:
+        return
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os.execve(sys.executable, [sys.executable, *sys.orig_argv[1:]], environ)

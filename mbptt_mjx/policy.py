@@ -10,6 +10,8 @@
 from __future__ import annotations
 
 import dataclasses
+import functools
+
 import jax
 import jax.numpy as jnp
 
@@ -58,7 +60,22 @@ def init_actor(key: jax.Array, cfg: ActorConfig, in_size: int, out_size: int) ->
 
 
 def apply_actor(cfg: ActorConfig, params: Params, obs: jax.Array) -> jax.Array:
-    """Action for one observation (vmap for batches)."""
+    """Action for one observation (vmap for batches).
+
+    Under a gradient the backward pass recomputes the actor's layers from `obs` and `params`
+    instead of storing their outputs (`jax.checkpoint`): BPTT stores them at every control step,
+    and the organism's shortcut actor stored 81 floats a step this way (its tanh outputs,
+    their derivative factor and the output layer's concatenated input) that one small matmul
+    gives back. The gradient is the same bit for bit (the same operations on the same values;
+    tests/test_policy.py) and 5-10% faster for 1,000 organism trajectories on the 2-core CPU,
+    14-21% for 10,000 (docs/organism.md, "The gradient's page faults")."""
+    return _apply_actor(cfg, params, obs)
+
+
+# prevent_cse=False: inside the rollout's scan JAX's CSE barriers are not needed (jax.checkpoint's
+# docs); outside one, CSE may at worst keep the stored outputs, as without the checkpoint
+@functools.partial(jax.checkpoint, static_argnums=(0,), prevent_cse=False)
+def _apply_actor(cfg: ActorConfig, params: Params, obs: jax.Array) -> jax.Array:
     x = obs
     for layer in params[:-1]:
         y = jnp.tanh(x @ layer["w"] + layer["b"])

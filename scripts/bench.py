@@ -151,6 +151,13 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--maze-trials", type=int, default=10)
     p.add_argument("--maze-episodes", type=int, default=100_000)
     p.add_argument("--render-sizes", default="320x240,640x480", help="render: frame sizes WIDTHxHEIGHT")
+    p.add_argument("--malloc", choices=("huge-pages", "default"), default="huge-pages",
+                   help="'huge-pages' (default): run, as the mbptt commands do, with glibc asked to back large "
+                        "allocations with transparent huge pages (the script restarts itself once under "
+                        "GLIBC_TUNABLES=glibc.malloc.hugetlb=1 where the kernel's mode is 'madvise': "
+                        "mbptt_mjx.host.huge_pages_environ; without them every call of a large gradient faults "
+                        "its buffer's 4 kB pages in again); 'default': glibc's own settings, for comparison. "
+                        "The result's 'malloc' says which applied; time-to-target processes inherit it")
     p.add_argument("--note", metavar="TEXT",
                    help="what the machine was doing besides (other jobs, pinning, load): written into the "
                         "result and each time-to-target row, whose table shows it")
@@ -171,8 +178,16 @@ def main(argv: list[str] | None = None) -> int:
     if set(modes) - {"cold", "warm", "off"}:
         p.error(f"--ttt-cache: modes are cold, warm and off, got {args.ttt_cache!r}")
 
+    from mbptt_mjx.host import huge_pages_on, reexec_with_huge_pages, thp_mode
+
+    if args.malloc == "default" and huge_pages_on():
+        p.error("--malloc default: this process was started with huge pages (GLIBC_TUNABLES); unset them")
+    if args.malloc == "huge-pages" and argv is None:  # this script as its own process: nothing done yet
+        reexec_with_huge_pages()
     result: dict = {"python": sys.version.split()[0], "started": time.strftime("%Y-%m-%dT%H:%M:%S"),
                     "command": "python scripts/bench.py " + shlex.join(sys.argv[1:] if argv is None else argv)}
+    result["malloc"] = "huge-pages" if huge_pages_on() else "default"
+    result["transparent_huge_pages"] = thp_mode()  # the kernel's mode: with "always" every process has them
     if args.note:
         result["note"] = args.note
 

@@ -88,6 +88,8 @@ THROUGHPUT_FILES = ["bench/organism_fast/sparse_mjx/call3_h100/thr_mjx_sparse_b1
                     "bench/organism_h100_levers/organism_h100_unroll1.json",
                     "bench/organism_h100_levers/organism_h100_unroll30.json",
                     "bench/bicycle_mjx_h100/remat.json", "bench/bicycle_mjx_h100/remat_10000.json",
+                    "bench/organism_gradient_cpu/round1_huge-pages.json",
+                    "bench/organism_gradient_cpu/round1_before_46163da.json",
                     "bench/bench_cpu_organism_2cores_avx2_round1.json",
                     "bench/bench_cpu_organism_2cores.json", "bench/bench_cpu_organism_2cores_microbatch250.json",
                     "bench/bench_cpu.json", "bench/bench_bicycle_mjx_cpu.json", "bench/bicycle_mjx_cpu_parts/cpu_1000_10000.json", "bench/bench_gpu_h100_mjx.json", "bench/bench_gpu_h100.json",
@@ -122,9 +124,16 @@ SPARSE_ORGANISM_FILES = {"bench/organism_fast/sparse_mjx/call3_h100/thr_mjx_spar
                          "bench/organism_fast/sparse_mjx/call2_h200/thr_mjx_sparse_b1000.json"}
 
 
+# the analytic organism's rows timed with the code before huge pages and the recomputed actor, on the
+# host of the rows after them (docs/organism.md, "The gradient's page faults")
+BEFORE_HUGE_PAGES_FILES = {"bench/organism_gradient_cpu/round1_before_46163da.json"}
+
+
 def code_label(rel: str, row: dict) -> str:
-    """Which earlier code of the MJX bicycle's gradient, or of the MJX organism's model, a row of file `rel`
-    timed ("" for today's)."""
+    """Which earlier code of the MJX bicycle's gradient, or of the MJX organism's model, or of the analytic
+    organism's gradient, a row of file `rel` timed ("" for today's)."""
+    if rel in BEFORE_HUGE_PAGES_FILES:
+        return "before huge pages (46163da)"
     if row["system"] == "organism" and row["body"] == "mjx":
         return "" if rel in SPARSE_ORGANISM_FILES else "dense mass matrix (before 2026-12-25)"
     if not row["body"].startswith("mjx-"):
@@ -178,7 +187,10 @@ def throughput_table() -> str:
                   "remat rollout as it was before it kept the Cholesky factorisations and triangular solves for the "
                   "backward pass (docs/bicycle_mjx.md, \"Keeping the factorisations\"); \"dense mass matrix (before "
                   "2026-12-25)\": the MJX organism before its model's mass matrix moved to MJX's sparse path "
-                  "(docs/mjx_organism.md, \"The mass matrix through MJX's sparse path\")."]
+                  "(docs/mjx_organism.md, \"The mass matrix through MJX's sparse path\"); \"before huge pages (46163da)\": the "
+                  "analytic organism before glibc was asked for huge pages for XLA's temporaries and before the actor was "
+                  "recomputed in the backward pass, with each pass timed in its own block of repeats "
+                  "(docs/organism.md, \"The gradient's page faults\")."]
     return "\n".join(lines)
 
 
@@ -226,7 +238,10 @@ def time_to_target_table() -> str:
                 # the set-up programs in the store too, against the code before them, two H100s
                 # (docs/organism.md, "The set-up programs in the store too")
                 *(f"bench/organism_fast/setup_programs/call{n}_h100/{b}_{c}_s{k}.json" for n in (1, 2)
-                  for b in ("mjx", "a64") for k in range(3) for c in ("new", "old") if c == "new" or k == 0)):
+                  for b in ("mjx", "a64") for k in range(3) for c in ("new", "old") if c == "new" or k == 0),
+                # huge pages and the recomputed actor against the code before them, both cores of the 2-core CPU
+                # (docs/organism.md, "The gradient's page faults")
+                *(f"bench/organism_gradient_cpu/ttt/round{k}{c}.json" for k in (1, 2) for c in ("_before_46163da", ""))):
         runs += [(r, rel) for r in _load(rel)["time_to_target"]]
     for r, rel in runs:
         o = r.get("overrides") or {}
@@ -243,6 +258,8 @@ def time_to_target_table() -> str:
             note += f"; {k}={v}"
         if r.get("program_store") is not None:  # mbptt_mjx.learn.programs (rows since 2026-12-25)
             note += f"; store of traced programs on, {r['program_store']['entries_at_start']} kept at the start"
+        if r.get("malloc") == "huge-pages":  # glibc asked for transparent huge pages (rows since 2026-12-25)
+            note += "; huge pages"
         if r.get("process_seconds") and "from process launch" not in note and "process's start" not in note:
             note += f"; {r['process_seconds']:.1f} s from process launch"
         lines.append(f"| {r['body']} | {r['target']} | {machine(r['device'])} | "

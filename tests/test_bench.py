@@ -261,3 +261,13 @@ def test_the_imports_row_times_each_step_of_a_fresh_process_and_names_the_versio
     for k in (*steps, "process"):
         assert 0 < row["best_s"][k] <= row["median_s"][k]
     assert sum(row["best_s"][k] for k in steps) < row["median_s"]["process"]
+
+
+def test_the_two_passes_are_timed_in_alternate_rounds_at_least_twice_and_at_most_max_repeats():
+    calls = []
+    fns = [lambda: calls.append("forward"), lambda: calls.append("grad")]
+    best = bench.best_seconds_each(fns, min_time=0.0, max_repeats=10)
+    assert calls == ["forward", "grad"] * 2 and len(best) == 2 and all(0 <= t < 1 for t in best)
+    calls.clear()
+    bench.best_seconds_each(fns, min_time=float("inf"), max_repeats=3)
+    assert calls == ["forward", "grad"] * 3

@@ -223,8 +223,10 @@ def test_truncated_rollout_records_the_same_states_as_the_untruncated_one(mgu):
 
 
 def _remat_count(jaxpr) -> int:
-    """Rematerialised (jax.checkpoint) regions in a jaxpr, nested ones included."""
-    return str(jaxpr).count("checkpoint[") + str(jaxpr).count("remat")
+    """The rollout's rematerialised steps (jax.checkpoint regions under its policy, keep_factorisations) in
+    a jaxpr, nested ones included; the actor's own region (policy.apply_actor recomputes its layers in every
+    gradient) is not one of them."""
+    return str(jaxpr).count("policy=<function keep_factorisations")
 
 
 def test_remat_gives_the_same_gradient_and_recomputes_each_step(mgu):
