@@ -10,7 +10,6 @@
 from __future__ import annotations
 
 import dataclasses
-import functools
 
 import jax
 import jax.numpy as jnp
@@ -72,13 +71,16 @@ def apply_actor(cfg: ActorConfig, params: Params, obs: jax.Array) -> jax.Array:
     return _apply_actor(cfg, params, obs)
 
 
-# prevent_cse=False: inside the rollout's scan JAX's CSE barriers are not needed (jax.checkpoint's
-# docs); outside one, CSE may at worst keep the stored outputs, as without the checkpoint
-@functools.partial(jax.checkpoint, static_argnums=(0,), prevent_cse=False)
-def _apply_actor(cfg: ActorConfig, params: Params, obs: jax.Array) -> jax.Array:
+def _actor_layers(cfg: ActorConfig, params: Params, obs: jax.Array) -> jax.Array:
+    """The actor's formula, as autodiff alone would store it (the tests' and benchmarks' reference)."""
     x = obs
     for layer in params[:-1]:
         y = jnp.tanh(x @ layer["w"] + layer["b"])
         x = jnp.concatenate([x, y], axis=-1) if cfg.shortcuts else y
     out = x @ params[-1]["w"] + params[-1]["b"]
     return jnp.tanh(out) if cfg.output_activation == "tanh" else out
+
+
+# prevent_cse=False: inside the rollout's scan JAX's CSE barriers are not needed (jax.checkpoint's
+# docs); outside one, CSE may at worst keep the stored outputs, as without the checkpoint
+_apply_actor = jax.checkpoint(_actor_layers, static_argnums=(0,), prevent_cse=False)

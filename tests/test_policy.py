@@ -1,5 +1,6 @@
 """mbptt_mjx.policy: the actor's layers are recomputed in the backward pass, not stored, and the
-gradient stays bit for bit autodiff's of the plain formula."""
+gradient stays bit for bit autodiff's of the plain formula (`policy._actor_layers`, the same
+operations without the checkpoint)."""
 
 import dataclasses
 
@@ -11,17 +12,7 @@ from jax.ad_checkpoint import print_saved_residuals
 
 from mbptt_mjx.experiments.organism import OrganismConfig, make_env
 from mbptt_mjx.learn.rollout import episode_return, rollout
-from mbptt_mjx.policy import ActorConfig, apply_actor, init_actor
-
-
-def plain_actor(cfg: ActorConfig, params, obs):
-    """The actor's formula as autodiff alone sees it (no checkpoint): the reference."""
-    x = obs
-    for layer in params[:-1]:
-        y = jnp.tanh(x @ layer["w"] + layer["b"])
-        x = jnp.concatenate([x, y], axis=-1) if cfg.shortcuts else y
-    out = x @ params[-1]["w"] + params[-1]["b"]
-    return jnp.tanh(out) if cfg.output_activation == "tanh" else out
+from mbptt_mjx.policy import ActorConfig, _actor_layers as plain_actor, apply_actor, init_actor
 
 
 @pytest.fixture(scope="module")

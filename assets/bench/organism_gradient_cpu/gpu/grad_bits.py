@@ -1,6 +1,6 @@
 """On this machine's default device: the organism's gradient with the actor recomputed in the backward pass
-(policy.apply_actor, today's) against autodiff of the plain formula (as tests/test_policy.py's reference;
-written out here, since that module needs pytest, which the device machine lacks),
+(policy.apply_actor, today's) against autodiff of the plain formula (policy._actor_layers, the same
+operations without the checkpoint: tests/test_policy.py's reference),
 bit for bit, and both gradients' time, alternated (best of 30 rounds), at 200, 1,000 and 10,000 trajectories."""
 import json
 import time
@@ -11,18 +11,7 @@ import numpy as np
 
 from mbptt_mjx.experiments.organism import OrganismConfig, make_env
 from mbptt_mjx.learn.rollout import episode_return, rollout
-from mbptt_mjx.policy import apply_actor, init_actor
-
-
-def plain_actor(cfg, params, obs):
-    """The actor's formula without the checkpoint."""
-    x = obs
-    for layer in params[:-1]:
-        y = jnp.tanh(x @ layer["w"] + layer["b"])
-        x = jnp.concatenate([x, y], axis=-1) if cfg.shortcuts else y
-    out = x @ params[-1]["w"] + params[-1]["b"]
-    return jnp.tanh(out) if cfg.output_activation == "tanh" else out
-
+from mbptt_mjx.policy import _actor_layers as plain_actor, apply_actor, init_actor
 
 cfg = OrganismConfig()
 env = make_env(cfg)
