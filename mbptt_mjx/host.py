@@ -71,12 +71,29 @@ def _glibc_version() -> tuple[int, ...] | None:
     return tuple(int(x) for x in fn().decode().split(".")[:2])
 
 
-def huge_pages_environ(environ: dict | None = None, mode: str | None = None) -> dict | None:
+GPU_DEVICE_NODES = ("/dev/nvidiactl", "/dev/kfd")  # an NVIDIA driver's; AMD ROCm's
+
+
+def gpu_may_start(environ: dict | None = None) -> bool:
+    """Whether JAX may start on a GPU here: its platforms (``JAX_PLATFORMS`` in `environ`, default:
+    os.environ) are not the CPU alone and an NVIDIA or AMD GPU's device node exists."""
+    import os
+
+    environ = os.environ if environ is None else environ
+    platforms = {p.strip() for p in environ.get("JAX_PLATFORMS", "").lower().split(",") if p.strip()}
+    return not (platforms and platforms <= {"cpu"}) and any(os.path.exists(n) for n in GPU_DEVICE_NODES)
+
+
+def huge_pages_environ(environ: dict | None = None, mode: str | None = None, gpu: bool | None = None) -> dict | None:
     """`environ` (default: os.environ) with glibc asked to back its large allocations with
     transparent huge pages (``GLIBC_TUNABLES=glibc.malloc.hugetlb=1``); None where there is nothing
     to change: it is set already, ``MBPTT_MALLOC=default`` says not to, the C library is not glibc
-    2.35 or later, or the kernel's mode (`mode`, default: :func:`thp_mode`) is not "madvise" (with
-    "always" every allocation has them, with "never" none can).
+    2.35 or later, the kernel's mode (`mode`, default: :func:`thp_mode`) is not "madvise" (with
+    "always" every allocation has them, with "never" none can), or JAX may start on a GPU (`gpu`,
+    default: :func:`gpu_may_start`): on an H200 machine the huge pages made the MJX organism's
+    warm time to 23.0 from the launch 0.8-2.1 s slower and its cold one 3.7-5.5 s (the host's own
+    allocations at the start, compiling and loading programs; docs/organism.md, "The gradient's page
+    faults"), and its gradients' temporaries live in the GPU's memory anyway.
 
     Why: XLA's CPU runtime allocates each call's temporaries as one buffer and frees it when the
     call ends. glibc maps a buffer that large (the gradient of 10,000 organism trajectories:
@@ -92,7 +109,8 @@ def huge_pages_environ(environ: dict | None = None, mode: str | None = None) -> 
     environ = dict(os.environ if environ is None else environ)
     tunables = environ.get("GLIBC_TUNABLES", "")
     if (environ.get(MALLOC_ENV, "").strip().lower() == "default" or "glibc.malloc.hugetlb" in tunables
-            or (_glibc_version() or (0,)) < (2, 35) or (mode or thp_mode()) != "madvise"):
+            or (_glibc_version() or (0,)) < (2, 35) or (mode or thp_mode()) != "madvise"
+            or (gpu_may_start(environ) if gpu is None else gpu)):
         return None
     environ["GLIBC_TUNABLES"] = f"{tunables}:{HUGE_PAGES_TUNABLE}" if tunables else HUGE_PAGES_TUNABLE
     return environ

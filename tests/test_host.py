@@ -14,7 +14,7 @@ from mbptt_mjx import host
 
 REPO = Path(__file__).resolve().parents[1]
 
-huge_pages_here = pytest.mark.skipif(host.huge_pages_environ({}) is None,
+huge_pages_here = pytest.mark.skipif(host.huge_pages_environ({}, gpu=False) is None,
                                      reason="needs glibc >= 2.35 and the kernel's THP mode 'madvise'")
 
 
@@ -24,8 +24,9 @@ def test_the_kernels_mode_is_the_bracketed_word():
     assert host.thp_mode("") is None
 
 
-@pytest.mark.skipif(host.huge_pages_environ({}, mode="madvise") is None, reason="needs glibc >= 2.35")
-def test_the_environment_asks_glibc_for_huge_pages_once_and_keeps_other_tunables():
+@pytest.mark.skipif(host.huge_pages_environ({}, mode="madvise", gpu=False) is None, reason="needs glibc >= 2.35")
+def test_the_environment_asks_glibc_for_huge_pages_once_and_keeps_other_tunables(monkeypatch):
+    monkeypatch.setattr(host, "gpu_may_start", lambda environ=None: False)
     env = host.huge_pages_environ({"PATH": "/bin"}, mode="madvise")
     assert env == {"PATH": "/bin", "GLIBC_TUNABLES": "glibc.malloc.hugetlb=1"} and host.huge_pages_on(env)
     both = host.huge_pages_environ({"GLIBC_TUNABLES": "glibc.malloc.tcache_count=0"}, mode="madvise")
@@ -34,7 +35,19 @@ def test_the_environment_asks_glibc_for_huge_pages_once_and_keeps_other_tunables
     assert host.huge_pages_environ(env, mode="madvise") is None
     assert host.huge_pages_environ({"MBPTT_MALLOC": "default"}, mode="madvise") is None
     assert host.huge_pages_environ({}, mode="always") is None and host.huge_pages_environ({}, mode="never") is None
+    # a machine where JAX may start on a GPU: none (they slowed the start there)
+    assert host.huge_pages_environ({}, mode="madvise", gpu=True) is None
     assert not host.huge_pages_on({}) and not host.huge_pages_on({"GLIBC_TUNABLES": "glibc.malloc.hugetlb=0"})
+
+
+def test_a_gpu_may_start_where_a_gpus_device_node_exists_unless_jax_is_held_to_the_cpu(monkeypatch):
+    import os.path
+
+    monkeypatch.setattr(os.path, "exists", lambda path: path == "/dev/nvidiactl")
+    assert host.gpu_may_start({}) and host.gpu_may_start({"JAX_PLATFORMS": "cuda,cpu"})
+    assert not host.gpu_may_start({"JAX_PLATFORMS": "cpu"}) and not host.gpu_may_start({"JAX_PLATFORMS": " CPU "})
+    monkeypatch.setattr(os.path, "exists", lambda path: False)
+    assert not host.gpu_may_start({})
 
 
 def _run(code: str, env: dict) -> list[str]:
@@ -62,7 +75,7 @@ def test_with_huge_pages_a_large_buffer_faults_a_fraction_of_its_pages_in():
     plain = {k: v for k, v in os.environ.items() if k != "GLIBC_TUNABLES"}
     pages = 100e6 / os.sysconf("SC_PAGE_SIZE")
     assert json.loads(_run(FAULTS, plain)[-1]) > 0.5 * pages  # every 4 kB page, one fault each
-    assert json.loads(_run(FAULTS, host.huge_pages_environ(plain))[-1]) < 0.25 * pages  # 2 MB at a time
+    assert json.loads(_run(FAULTS, host.huge_pages_environ(plain, gpu=False))[-1]) < 0.25 * pages  # 2 MB at a time
 
 
 @pytest.mark.parametrize("group, restarts", [("organism", True), ("render", True), ("maze", False)])
@@ -79,7 +92,9 @@ def test_the_commands_that_run_jax_restart_once_under_huge_pages_before_anything
     """
     plain = {k: v for k, v in os.environ.items() if k not in ("GLIBC_TUNABLES", "MBPTT_MALLOC")}
     lines = [line for line in _run(code, plain) if line.startswith(("none", "glibc"))]
-    expected = ["none False"] + (["glibc.malloc.hugetlb=1 False"] if restarts and host.huge_pages_environ(plain) else [])
+    # _run holds JAX to the CPU, where a restart is due wherever glibc and the kernel allow
+    expected = ["none False"] + (["glibc.malloc.hugetlb=1 False"]
+                                 if restarts and host.huge_pages_environ(plain, gpu=False) else [])
     assert lines == expected
     # MBPTT_MALLOC=default: no restart
     lines = [line for line in _run(code, dict(plain, MBPTT_MALLOC="default")) if line.startswith(("none", "glibc"))]
