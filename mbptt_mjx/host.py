@@ -91,7 +91,7 @@ def huge_pages_environ(environ: dict | None = None, mode: str | None = None, gpu
     2.35 or later, the kernel's mode (`mode`, default: :func:`thp_mode`) is not "madvise" (with
     "always" every allocation has them, with "never" none can), or JAX may start on a GPU (`gpu`,
     default: :func:`gpu_may_start`): on an H200 machine the huge pages made the MJX organism's
-    warm time to 23.0 from the launch 0.8-2.1 s slower and its cold one 3.7-5.5 s (the host's own
+    warm time to 23.0 from the launch 0.8-2.1 s slower and its cold one 3.8-5.5 s (the host's own
     allocations at the start, compiling and loading programs; docs/organism.md, "The gradient's page
     faults"), and its gradients' temporaries live in the GPU's memory anyway.
 
