@@ -100,7 +100,7 @@ def huge_pages_environ(environ: dict | None = None, mode: str | None = None, gpu
     130 MB, every step's stored residuals) fresh from the kernel on every call and unmaps it
     afterwards, so every call faults each of its 4 kB pages in again: 29% of that gradient's perf
     samples on the 2-core CPU were in the kernel (docs/organism.md, "The gradient's page faults"). With huge pages the same
-    buffer is 65 faults of 2 MB. glibc reads its tunables when a process starts, hence
+    buffer needs about 65 faults of 2 MB. glibc reads its tunables when a process starts, hence
     :func:`reexec_with_huge_pages`. (Keeping the freed memory instead, through ``mallopt``, needs a
     single malloc arena for every thread, whose lock made the gradient of 1,000 trajectories
     2-17% slower there.)"""
