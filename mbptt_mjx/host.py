@@ -41,10 +41,10 @@ def cpu_vector_isa(cpuinfo: str | None = None) -> str | None:
     return None
 
 
-
 MALLOC_ENV = "MBPTT_MALLOC"
 HUGE_PAGES_TUNABLE = "glibc.malloc.hugetlb=1"
 THP_SETTING = "/sys/kernel/mm/transparent_hugepage/enabled"
+GPU_DEVICE_NODES = ("/dev/nvidiactl", "/dev/kfd")  # an NVIDIA driver's; AMD ROCm's
 
 
 def thp_mode(setting: str | None = None) -> str | None:
@@ -69,9 +69,6 @@ def _glibc_version() -> tuple[int, ...] | None:
         return None
     fn.restype = ctypes.c_char_p
     return tuple(int(x) for x in fn().decode().split(".")[:2])
-
-
-GPU_DEVICE_NODES = ("/dev/nvidiactl", "/dev/kfd")  # an NVIDIA driver's; AMD ROCm's
 
 
 def gpu_may_start(environ: dict | None = None) -> bool:
@@ -99,11 +96,11 @@ def huge_pages_environ(environ: dict | None = None, mode: str | None = None, gpu
     call ends. glibc maps a buffer that large (the gradient of 10,000 organism trajectories:
     130 MB, every step's stored residuals) fresh from the kernel on every call and unmaps it
     afterwards, so every call faults each of its 4 kB pages in again: 29% of that gradient's perf
-    samples on the 2-core CPU were in the kernel (docs/organism.md, "The gradient's page faults"). With huge pages the same
-    buffer needs about 65 faults of 2 MB. glibc reads its tunables when a process starts, hence
-    :func:`reexec_with_huge_pages`. (Keeping the freed memory instead, through ``mallopt``, needs a
-    single malloc arena for every thread, whose lock made the gradient of 1,000 trajectories
-    2-17% slower there.)"""
+    samples on the 2-core CPU were in the kernel (docs/organism.md, "The gradient's page faults").
+    With huge pages the same buffer needs about 65 faults of 2 MB. glibc reads its tunables when a
+    process starts, hence :func:`reexec_with_huge_pages`. (Keeping the freed memory instead, through
+    ``mallopt``, needs a single malloc arena for every thread, whose lock made the gradient of 1,000
+    trajectories 2-17% slower there.)"""
     import os
 
     environ = dict(os.environ if environ is None else environ)
