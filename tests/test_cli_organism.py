@@ -1,5 +1,6 @@
 """`mbptt organism ...` end to end: outputs, resume, and bad input that loses nothing."""
 
+import argparse
 import json
 import os
 import subprocess
@@ -119,6 +120,55 @@ def test_the_height_script_gives_committed_evaluations_the_evals_own_adjusted_nu
     written = json.loads(out.read_text())
     assert [r["entry"] for r in written["rows"]] == ["a", "b"] and "skipped" in written["rows"][1]
     assert written["samples"]["300_seed9"]["food_height_return_mean"] == pytest.approx(ev["food_height_return_mean"])
+
+
+def test_the_sample_spread_script_scores_each_sample_as_eval_does(trained, tmp_path, capsys):
+    from script_loader import load_script
+
+    script = load_script("organism_sample_spread")
+    out = tmp_path / "spread.json"
+    assert script.main([str(trained), "--samples", "3,4,7", "--own-samples", "7,3", "--episodes", "50",
+                        "--out", str(out)]) == 0
+    capsys.readouterr()
+    written = json.loads(out.read_text())
+    by_sample = {r["sample"]: r for r in written["samples"]}
+    assert sorted(by_sample) == [3, 4, 7]
+    for s in (3, 7):  # each sample's numbers are `mbptt organism eval --seed S`'s
+        code, text, _ = run_cli(["organism", "eval", str(trained), "--episodes", "50", "--seed", str(s), "--json"], capsys)
+        ev = json.loads(text)
+        assert by_sample[s]["per_seed"] == ev["per_seed"] and by_sample[s]["mean_reward"] == ev["mean_reward"]
+    own = written["summary"]["own_sample_reading"]
+    # seed 0 of the run on sample 7, seed 1 on sample 3
+    assert own["per_seed"] == [by_sample[7]["per_seed"][0], by_sample[3]["per_seed"][1]]
+    assert own["sample_of_each_seed"] == [7, 3]
+    with pytest.raises(SystemExit):  # two seeds, three own samples
+        script.main([str(trained), "--samples", "3,4,7", "--own-samples", "3,4,7", "--episodes", "50"])
+    with pytest.raises(SystemExit):  # an own sample that is not scored
+        script.main([str(trained), "--samples", "3,4", "--own-samples", "3,9", "--episodes", "50"])
+    capsys.readouterr()
+    with pytest.raises(SystemExit):
+        script.main([str(trained), "--samples", "5-2"])
+    assert "expected seeds like 1-20 or 1,2,5, got '5-2'" in capsys.readouterr().err
+
+
+def test_the_sample_spread_summary_counts_the_samples_that_meet_each_target():
+    from script_loader import load_script
+
+    script = load_script("organism_sample_spread")
+    per_sample = {1: [24.3, 24.25], 2: [24.1, 24.0], 3: [24.3, 23.85]}  # means 24.275, 24.05, 24.075
+    got = script.summarise(per_sample, {0: 3, 1: 1})
+    assert got["samples"] == 3
+    assert got["samples_with_mean_at_least_24.2"] == 1
+    assert got["samples_with_every_seed_at_least_23.9"] == 2
+    assert got["samples_meeting_both"] == 1
+    assert got["lowest_seed_anywhere"] == 23.85
+    assert got["mean_over_samples"] == pytest.approx((24.275 + 24.05 + 24.075) / 3)
+    assert got["own_sample_reading"]["per_seed"] == [24.3, 24.25]
+    assert got["own_sample_reading"]["meets_both"] is True
+    assert script.summarise({1: [24.3]}, None)["sd_of_the_sample_mean"] is None
+    assert script.seed_list("3,1-2") == [3, 1, 2]  # the order given: the own-sample reading pairs by it
+    with pytest.raises(argparse.ArgumentTypeError, match="distinct"):
+        script.seed_list("1,2,1")
 
 
 def test_resume_extends_a_run_like_an_uninterrupted_one(tmp_path, capsys):

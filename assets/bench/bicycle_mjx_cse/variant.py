@@ -5,7 +5,9 @@ ran them as variant37.py, the same code): sub (remat per mjx.step substep instea
 step's other work stored) and mbN (V0, the gradient summed over parts of N rides); since call 8: chol (V0 with
 the remat policy that keeps the outputs of the step's Cholesky factorisations and triangular solves for the
 backward pass, `rollout.keep_factorisations`, the committed rollout since) and cholonly (keeping the
-factorisations only); since call 10: cholu2 (chol with two control steps per loop iteration, as unroll2). Each variant sets the rollout's `jax.checkpoint` arguments itself, so that a row means
+factorisations only); since call 10: cholu2 (chol with two control steps per loop iteration, as unroll2); since call 13:
+cholplainactor (chol with the actor's layers stored, not recomputed: `policy._apply_actor` replaced by the plain
+`policy._actor_layers`, as before 2026-12-25's fourth session). Each variant sets the rollout's `jax.checkpoint` arguments itself, so that a row means
 the same whatever the committed rollout passes."""
 import json, sys, time, types
 import jax
@@ -24,12 +26,15 @@ if variant == "dots":
     kw = dict(prevent_cse=False, policy=jax.checkpoint_policies.dots_saveable)
 if variant == "nothing":
     kw = dict(prevent_cse=False, policy=jax.checkpoint_policies.nothing_saveable)
-if variant in ("chol", "cholu2"):
+if variant in ("chol", "cholu2", "cholplainactor"):
     kw = dict(prevent_cse=False, policy=R.keep_factorisations)
 if variant == "cholonly":
     kw = dict(prevent_cse=False, policy=lambda prim, *_, **__: prim.name == "cholesky")
-if variant not in ("V0", "cse", "dots", "nothing", "unroll2", "plain", "sub", "chol", "cholonly", "cholu2") and not (variant.startswith("mb") and variant[2:].isdigit()):
+if variant not in ("V0", "cse", "dots", "nothing", "unroll2", "plain", "sub", "chol", "cholonly", "cholu2", "cholplainactor") and not (variant.startswith("mb") and variant[2:].isdigit()):
     raise SystemExit(f"unknown variant {variant}")
+if variant == "cholplainactor":
+    import mbptt_mjx.policy as P
+    P._apply_actor = P._actor_layers
 micro = int(variant[2:]) if variant.startswith("mb") else None
 if variant == "sub":
     from mbptt_mjx.bodies.bicycle_mjx import MJXBicycleBody
