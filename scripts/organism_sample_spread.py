@@ -10,7 +10,7 @@ each seed on a sample of its own (seed k of the run on the k-th sample of `--own
 any of them is drawn), so that the mean over seeds averages ten samples' luck instead of one.
 
     python scripts/organism_sample_spread.py RUN --samples 1-20 --own-samples 11-20 \\
-        --out assets/organism/sample_spread.json
+        --out assets/organism/sample_spread/analytic.json --plot assets/organism/sample_spread/analytic.png
 
 RUN: a run folder or checkpoint of `mbptt organism train` (its newest intact checkpoint).
 """
@@ -49,10 +49,12 @@ def seed_list(text: str) -> list[int]:
     return out
 
 
-def summarise(per_sample: dict[int, list[float]], own: dict[int, int] | None, *, every: float = 23.9,
-              mean_target: float = 24.2) -> dict:
+def summarise(per_sample: dict[int, list[float]], own: dict[int, int] | None, *, adjusted: dict[int, float] | None = None,
+              every: float = 23.9, mean_target: float = 24.2) -> dict:
     """The targets across samples. `per_sample`: sample seed -> every run seed's mean return on it;
-    `own`: run seed index -> the sample it is scored on in the own-sample reading (None: not asked)."""
+    `own`: run seed index -> the sample it is scored on in the own-sample reading (None: not asked);
+    `adjusted`: sample seed -> its mean over seeds with the sample's pile heights taken out (None: not
+    reported)."""
     means = np.array([np.mean(v) for v in per_sample.values()])
     lows = np.array([np.min(v) for v in per_sample.values()])
     n = len(means)
@@ -67,6 +69,14 @@ def summarise(per_sample: dict[int, list[float]], own: dict[int, int] | None, *,
         f"samples_with_every_seed_at_least_{every}": int((lows >= every).sum()),
         "samples_meeting_both": int(((means >= mean_target) & (lows >= every)).sum()),
     }
+    if adjusted:
+        a = np.array([adjusted[s] for s in per_sample])
+        out["height_adjusted"] = {
+            "mean_over_samples": float(a.mean()),
+            "sd_of_the_sample_mean": float(a.std(ddof=1)) if n > 1 else None,
+            "lowest_sample_mean": float(a.min()),
+            f"samples_with_mean_at_least_{mean_target}": int((a >= mean_target).sum()),
+        }
     if own:
         scores = [per_sample[s][k] for k, s in sorted(own.items())]
         out["own_sample_reading"] = {
@@ -79,6 +89,28 @@ def summarise(per_sample: dict[int, list[float]], own: dict[int, int] | None, *,
     return out
 
 
+def plot(path: Path, rows: list[dict], *, title: str, every: float = 23.9, mean_target: float = 24.2) -> Path:
+    """Each sample's mean over seeds and its lowest seed against the sample's pile heights, with the
+    height-adjusted mean: how much of a sample's score is its luck."""
+    from mbptt_mjx import figures
+
+    plt = figures.figure()
+    fig, ax = plt.subplots(figsize=(7.5, 4.2))
+    h = np.array([r["food_height_return_mean"] for r in rows])
+    ax.scatter(h, [r["mean_reward"] for r in rows], label="mean over seeds", color="C0")
+    ax.scatter(h, [r["lowest_seed"] for r in rows], label="lowest seed", color="C1", marker="v")
+    ax.scatter(h, [r["mean_reward_height_adjusted"] for r in rows], label="mean, piles' heights taken out",
+               color="C2", marker="s")
+    ax.axhline(mean_target, color="C0", ls="--", lw=1, label=f"target for the mean ({mean_target})")
+    ax.axhline(every, color="C1", ls=":", lw=1, label=f"target for every seed ({every})")
+    ax.set_xlabel("what the sample's pile heights add to every policy's mean return (horizon x mean z)")
+    ax.set_ylabel("mean return on the sample")
+    ax.set_title(title, fontsize=10)
+    ax.legend(fontsize=8, loc="lower right")
+    ax.grid(alpha=0.3)
+    return figures.save(fig, path)
+
+
 def main(argv: list[str] | None = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
     ap.add_argument("run", help="run folder or checkpoint of `mbptt organism train`")
@@ -89,6 +121,8 @@ def main(argv: list[str] | None = None) -> int:
                          "run has seeds; each must be among --samples); default: not reported")
     ap.add_argument("--episodes", type=int, default=20_000, help="episodes per sample (default: 20,000)")
     ap.add_argument("--out", type=Path, default=None, help="write the JSON here (atomically)")
+    ap.add_argument("--plot", type=Path, default=None,
+                    help="write a PNG of each sample's scores against its pile heights here")
     args = ap.parse_args(argv)
     if args.episodes <= 0:
         ap.error(f"--episodes must be positive, got {args.episodes}")
@@ -108,11 +142,12 @@ def main(argv: list[str] | None = None) -> int:
         if missing:
             ap.error(f"--own-samples {missing} are not among --samples")
         own = dict(enumerate(args.own_samples))
-    rows, per_sample = [], {}
+    rows, per_sample, adjusted = [], {}, {}
     t0 = time.perf_counter()
     for s in args.samples:
         r = evaluate(train, ts, args.episodes, s)
         per_sample[s] = r["per_seed"]
+        adjusted[s] = r["mean_reward_height_adjusted"]
         rows.append({"sample": s, "mean_reward": r["mean_reward"], "lowest_seed": min(r["per_seed"]),
                      "per_seed": r["per_seed"], "stderr": r["stderr"], "omniscient_mean": r["omniscient_mean"],
                      "food_height_return_mean": r["food_height_return_mean"],
@@ -120,11 +155,14 @@ def main(argv: list[str] | None = None) -> int:
         print(f"sample {s:3d}: mean {r['mean_reward']:.3f}, lowest seed {min(r['per_seed']):.3f}, "
               f"piles' heights {r['food_height_return_mean']:+.3f}", file=sys.stderr)
     result = {"run": str(args.run), "iteration": meta["iteration"], "seeds": meta.get("seeds"),
-              "episodes": args.episodes, "summary": summarise(per_sample, own), "samples": rows,
+              "episodes": args.episodes, "summary": summarise(per_sample, own, adjusted=adjusted), "samples": rows,
               "wall_s": time.perf_counter() - t0,
               "command": "python scripts/organism_sample_spread.py " + " ".join(argv if argv is not None else sys.argv[1:])}
     if args.out:
         atomic_write_json(args.out, result)
+    if args.plot:
+        plot(args.plot, rows, title=f"{len(rows)} fresh samples of {args.episodes:,} episodes, "
+                                    f"{n_seeds} seeds of {args.run}")
     print(json.dumps(result["summary"], indent=1))
     return 0
 

@@ -128,7 +128,8 @@ def test_the_sample_spread_script_scores_each_sample_as_eval_does(trained, tmp_p
     script = load_script("organism_sample_spread")
     out = tmp_path / "spread.json"
     assert script.main([str(trained), "--samples", "3,4,7", "--own-samples", "7,3", "--episodes", "50",
-                        "--out", str(out)]) == 0
+                        "--out", str(out), "--plot", str(tmp_path / "spread.png")]) == 0
+    assert (tmp_path / "spread.png").stat().st_size > 1000
     capsys.readouterr()
     written = json.loads(out.read_text())
     by_sample = {r["sample"]: r for r in written["samples"]}
@@ -155,16 +156,19 @@ def test_the_sample_spread_summary_counts_the_samples_that_meet_each_target():
     from script_loader import load_script
 
     script = load_script("organism_sample_spread")
-    per_sample = {1: [24.3, 24.25], 2: [24.1, 24.0], 3: [24.3, 23.85]}  # means 24.275, 24.05, 24.075
-    got = script.summarise(per_sample, {0: 3, 1: 1})
-    assert got["samples"] == 3
-    assert got["samples_with_mean_at_least_24.2"] == 1
-    assert got["samples_with_every_seed_at_least_23.9"] == 2
-    assert got["samples_meeting_both"] == 1
+    # means 24.275, 24.05, 24.075 and exactly 24.2 (at the line counts as met)
+    per_sample = {1: [24.3, 24.25], 2: [24.1, 24.0], 3: [24.3, 23.85], 4: [24.2, 24.2]}
+    got = script.summarise(per_sample, {0: 3, 1: 1}, adjusted={1: 24.21, 2: 24.19, 3: 24.25, 4: 24.2})
+    assert got["samples"] == 4
+    assert got["samples_with_mean_at_least_24.2"] == 2
+    assert got["samples_with_every_seed_at_least_23.9"] == 3
+    assert got["samples_meeting_both"] == 2
     assert got["lowest_seed_anywhere"] == 23.85
-    assert got["mean_over_samples"] == pytest.approx((24.275 + 24.05 + 24.075) / 3)
+    assert got["mean_over_samples"] == pytest.approx((24.275 + 24.05 + 24.075 + 24.2) / 4)
     assert got["own_sample_reading"]["per_seed"] == [24.3, 24.25]
     assert got["own_sample_reading"]["meets_both"] is True
+    assert got["height_adjusted"]["samples_with_mean_at_least_24.2"] == 3
+    assert got["height_adjusted"]["lowest_sample_mean"] == 24.19
     assert script.summarise({1: [24.3]}, None)["sd_of_the_sample_mean"] is None
     assert script.seed_list("3,1-2") == [3, 1, 2]  # the order given: the own-sample reading pairs by it
     with pytest.raises(argparse.ArgumentTypeError, match="distinct"):
