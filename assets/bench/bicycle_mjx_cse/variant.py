@@ -7,7 +7,9 @@ the remat policy that keeps the outputs of the step's Cholesky factorisations an
 backward pass, `rollout.keep_factorisations`, the committed rollout since) and cholonly (keeping the
 factorisations only); since call 10: cholu2 (chol with two control steps per loop iteration, as unroll2); since call 13:
 cholplainactor (chol with the actor's layers stored, not recomputed: `policy._apply_actor` replaced by the plain
-`policy._actor_layers`, as before 2026-12-25's fourth session). Each variant sets the rollout's `jax.checkpoint` arguments itself, so that a row means
+`policy._actor_layers`, as before 2026-12-25's fourth session); since call 14: fused (chol with MJX's dense
+Cholesky factorisations and solves written out entry by entry in jax.numpy, ../bicycle_mjx_cpu_levers/small_linalg.py,
+so that XLA fuses them instead of calling cuSOLVER / cuBLAS / LAPACK). Each variant sets the rollout's `jax.checkpoint` arguments itself, so that a row means
 the same whatever the committed rollout passes."""
 import json, sys, time, types
 import jax
@@ -26,12 +28,17 @@ if variant == "dots":
     kw = dict(prevent_cse=False, policy=jax.checkpoint_policies.dots_saveable)
 if variant == "nothing":
     kw = dict(prevent_cse=False, policy=jax.checkpoint_policies.nothing_saveable)
-if variant in ("chol", "cholu2", "cholplainactor"):
+if variant in ("chol", "cholu2", "cholplainactor", "fused"):
     kw = dict(prevent_cse=False, policy=R.keep_factorisations)
 if variant == "cholonly":
     kw = dict(prevent_cse=False, policy=lambda prim, *_, **__: prim.name == "cholesky")
-if variant not in ("V0", "cse", "dots", "nothing", "unroll2", "plain", "sub", "chol", "cholonly", "cholu2", "cholplainactor") and not (variant.startswith("mb") and variant[2:].isdigit()):
+if variant not in ("V0", "cse", "dots", "nothing", "unroll2", "plain", "sub", "chol", "cholonly", "cholu2", "cholplainactor", "fused") and not (variant.startswith("mb") and variant[2:].isdigit()):
     raise SystemExit(f"unknown variant {variant}")
+if variant == "fused":
+    import os
+    sys.path.insert(0, os.path.join(os.path.dirname(os.path.abspath(__file__)), "..", "bicycle_mjx_cpu_levers"))
+    import small_linalg
+    small_linalg.patch_mjx()
 if variant == "cholplainactor":
     import mbptt_mjx.policy as P
     P._apply_actor = P._actor_layers
