@@ -7,7 +7,9 @@ moves every seed's score together and the mean over seeds carries it whole. This
 each of `--samples` (one `mbptt organism eval` per sample seed, the same function) and reports, beside each
 sample's numbers, how the two targets fare across samples, and under a second reading of the same words:
 each seed on a sample of its own (seed k of the run on the k-th sample of `--own-samples`, fixed before
-any of them is drawn), so that the mean over seeds averages ten samples' luck instead of one.
+any of them is drawn), so that the mean over seeds averages ten samples' luck instead of one. Each
+sample's mean is also reported with its piles' heights taken out (`mbptt organism eval`'s
+`mean_reward_height_adjusted`), and counted against the same line.
 
     python scripts/organism_sample_spread.py RUN --samples 1-20 --own-samples 11-20 \\
         --out assets/organism/sample_spread/analytic.json --plot assets/organism/sample_spread/analytic.png
