@@ -51,12 +51,12 @@ def seed_list(text: str) -> list[int]:
     return out
 
 
-def summarise(per_sample: dict[int, list[float]], own: dict[int, int] | None, *, adjusted: dict[int, float] | None = None,
-              every: float = 23.9, mean_target: float = 24.2) -> dict:
-    """The targets across samples. `per_sample`: sample seed -> every run seed's mean return on it;
-    `own`: run seed index -> the sample it is scored on in the own-sample reading (None: not asked);
-    `adjusted`: sample seed -> its mean over seeds with the sample's pile heights taken out (None: not
-    reported)."""
+def summarise(rows: list[dict], own: dict[int, int] | None, *, every: float = 23.9, mean_target: float = 24.2) -> dict:
+    """The targets across samples. `rows`: one per sample, its ``sample`` seed, ``per_seed`` (every run
+    seed's mean return on it) and, optionally, ``mean_reward_height_adjusted`` (its mean over seeds
+    with the sample's pile heights taken out); `own`: run seed index -> the sample it is scored on in
+    the own-sample reading (None: not asked)."""
+    per_sample = {r["sample"]: r["per_seed"] for r in rows}
     means = np.array([np.mean(v) for v in per_sample.values()])
     lows = np.array([np.min(v) for v in per_sample.values()])
     n = len(means)
@@ -71,8 +71,8 @@ def summarise(per_sample: dict[int, list[float]], own: dict[int, int] | None, *,
         f"samples_with_every_seed_at_least_{every}": int((lows >= every).sum()),
         "samples_meeting_both": int(((means >= mean_target) & (lows >= every)).sum()),
     }
-    if adjusted:
-        a = np.array([adjusted[s] for s in per_sample])
+    if all("mean_reward_height_adjusted" in r for r in rows):
+        a = np.array([r["mean_reward_height_adjusted"] for r in rows])
         out["height_adjusted"] = {
             "mean_over_samples": float(a.mean()),
             "sd_of_the_sample_mean": float(a.std(ddof=1)) if n > 1 else None,
@@ -144,20 +144,18 @@ def main(argv: list[str] | None = None) -> int:
         if missing:
             ap.error(f"--own-samples {missing} are not among --samples")
         own = dict(enumerate(args.own_samples))
-    rows, per_sample, adjusted = [], {}, {}
+    rows = []
     t0 = time.perf_counter()
     for s in args.samples:
         r = evaluate(train, ts, args.episodes, s)
-        per_sample[s] = r["per_seed"]
-        adjusted[s] = r["mean_reward_height_adjusted"]
         rows.append({"sample": s, "mean_reward": r["mean_reward"], "lowest_seed": min(r["per_seed"]),
                      "per_seed": r["per_seed"], "stderr": r["stderr"], "omniscient_mean": r["omniscient_mean"],
                      "food_height_return_mean": r["food_height_return_mean"],
                      "mean_reward_height_adjusted": r["mean_reward_height_adjusted"]})
         print(f"sample {s:3d}: mean {r['mean_reward']:.3f}, lowest seed {min(r['per_seed']):.3f}, "
               f"piles' heights {r['food_height_return_mean']:+.3f}", file=sys.stderr)
-    result = {"run": str(args.run), "iteration": meta["iteration"], "seeds": meta.get("seeds"),
-              "episodes": args.episodes, "summary": summarise(per_sample, own, adjusted=adjusted), "samples": rows,
+    result = {"run": str(args.run), "iteration": meta["iteration"], "seeds": meta["seeds"],
+              "episodes": args.episodes, "summary": summarise(rows, own), "samples": rows,
               "wall_s": time.perf_counter() - t0,
               "command": "python scripts/organism_sample_spread.py " + " ".join(argv if argv is not None else sys.argv[1:])}
     if args.out:

@@ -244,10 +244,9 @@ def time_to_target_table() -> str:
                 *(f"bench/organism_gradient_cpu/ttt/round{k}{c}.json" for k in (1, 2) for c in ("_before_46163da", "")),
                 # the final code on one H100, seeds 0-2, seed 0 against the code before (docs/organism.md,
                 # "The final code on one H100")
-                *(f"bench/organism_gradient_cpu/gpu/call4_h100/{b}_{c}_s{k}.json" for b in ("a64", "mjx")
-                  for c, k in (("new", 0), ("old", 0))),
-                "bench/organism_gradient_cpu/gpu/call4_h100/a64_new_s1.json",
-                *(f"bench/organism_gradient_cpu/gpu/call5_h100/{f}.json" for f in ("a64_new_s2", "mjx_new_s1", "mjx_new_s2"))):
+                *(f"bench/organism_gradient_cpu/gpu/{f}.json" for f in (
+                    "call4_h100/a64_new_s0", "call4_h100/a64_old_s0", "call4_h100/mjx_new_s0", "call4_h100/mjx_old_s0",
+                    "call4_h100/a64_new_s1", "call5_h100/a64_new_s2", "call5_h100/mjx_new_s1", "call5_h100/mjx_new_s2"))):
         runs += [(r, rel) for r in _load(rel)["time_to_target"]]
     for r, rel in runs:
         o = r.get("overrides") or {}

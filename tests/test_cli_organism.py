@@ -158,7 +158,9 @@ def test_the_sample_spread_summary_counts_the_samples_that_meet_each_target():
     script = load_script("organism_sample_spread")
     # means 24.275, 24.05, 24.075 and exactly 24.2 (at the line counts as met)
     per_sample = {1: [24.3, 24.25], 2: [24.1, 24.0], 3: [24.3, 23.85], 4: [24.2, 24.2]}
-    got = script.summarise(per_sample, {0: 3, 1: 1}, adjusted={1: 24.21, 2: 24.19, 3: 24.25, 4: 24.2})
+    adjusted = {1: 24.21, 2: 24.19, 3: 24.25, 4: 24.2}
+    rows = [{"sample": s, "per_seed": v, "mean_reward_height_adjusted": adjusted[s]} for s, v in per_sample.items()]
+    got = script.summarise(rows, {0: 3, 1: 1})
     assert got["samples"] == 4
     assert got["samples_with_mean_at_least_24.2"] == 2
     assert got["samples_with_every_seed_at_least_23.9"] == 3
@@ -169,7 +171,8 @@ def test_the_sample_spread_summary_counts_the_samples_that_meet_each_target():
     assert got["own_sample_reading"]["meets_both"] is True
     assert got["height_adjusted"]["samples_with_mean_at_least_24.2"] == 3
     assert got["height_adjusted"]["lowest_sample_mean"] == 24.19
-    assert script.summarise({1: [24.3]}, None)["sd_of_the_sample_mean"] is None
+    one = script.summarise([{"sample": 1, "per_seed": [24.3]}], None)
+    assert one["sd_of_the_sample_mean"] is None and "height_adjusted" not in one
     assert script.seed_list("3,1-2") == [3, 1, 2]  # the order given: the own-sample reading pairs by it
     with pytest.raises(argparse.ArgumentTypeError, match="distinct"):
         script.seed_list("1,2,1")
